@@ -1,0 +1,39 @@
+# skysense: the two commands a new user needs are `make demo` and `make test`.
+# Both set up .venv themselves (torch pinned to the build this machine installs from disk).
+
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.skysense-installed
+DEMO_OUT ?= demo-out
+
+.PHONY: setup test test-all lint demo bench clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet "torch==2.14.1" "torchvision==0.29.1"
+	$(PY) -m pip install --quiet -e ".[train,dev]"
+	touch $(STAMP)
+
+test: setup
+	NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile
+
+test-all: setup
+	NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile -m "slow or not slow"
+
+lint: setup
+	$(VENV)/bin/ruff check src tests benchmarks
+
+demo: setup
+	$(VENV)/bin/skysense sim clip --scenario paper-approach --speed-kt 250 --max-frames 60 --out $(DEMO_OUT)/clip
+	$(VENV)/bin/skysense sim dataset --out $(DEMO_OUT)/dataset --n 40 --size 640x480 --seed 1
+	$(VENV)/bin/skysense data check $(DEMO_OUT)/dataset
+
+bench: setup
+	$(PY) benchmarks/run_all.py
+
+clean:
+	rm -rf $(DEMO_OUT) .pytest_cache

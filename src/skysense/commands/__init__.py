@@ -1,0 +1,1 @@
+"""One module per ``skysense`` sub-command; each imports its heavy dependencies lazily."""

@@ -1,0 +1,76 @@
+"""Writers for the MLAD-C / Ultralytics layout, shared by ``sim`` and the dataset tools."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+
+from skysense.core.errors import DataError
+from skysense.datasets.polygons import normalize_polygon
+
+SPLITS = ("train", "val")
+
+
+def label_lines(classes: Sequence[int], polygons_px: Sequence[np.ndarray], width: int, height: int) -> list[str]:
+    """YOLO segmentation label lines ``class x1 y1 x2 y2 ...`` (normalised, 6 decimals)."""
+    lines = []
+    for cls, poly in zip(classes, polygons_px):
+        norm = normalize_polygon(poly, width, height)
+        coords = " ".join(f"{v:.6f}" for v in norm.ravel())
+        lines.append(f"{int(cls)} {coords}")
+    return lines
+
+
+def write_image(path: Path, image: np.ndarray) -> None:
+    """Write an 8-bit image (H, W) or (H, W, 3) BGR; PNG is lossless, JPEG quality 95."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    params = [cv2.IMWRITE_JPEG_QUALITY, 95] if path.suffix.lower() in (".jpg", ".jpeg") else [
+        cv2.IMWRITE_PNG_COMPRESSION, 1]
+    if not cv2.imwrite(str(path), image, params):
+        raise DataError("cannot write image", path)
+
+
+def write_sample(
+    split_dir: Path,
+    stem: str,
+    image: np.ndarray,
+    classes: Sequence[int],
+    polygons_px: Sequence[np.ndarray],
+    mask: np.ndarray,
+    image_suffix: str = ".png",
+) -> None:
+    """Write one sample: ``images/STEM``, ``labels/STEM.txt`` and ``masks/STEM.png`` (0/255).
+
+    Args:
+        split_dir: the split folder (``ROOT/train``).
+        stem: the file stem shared by the three files.
+        image: (H, W) or (H, W, 3) uint8, BGR.
+        classes: one class id per polygon.
+        polygons_px: (K, 2) polygons in pixel coordinates.
+        mask: (H, W) cloud mask, nonzero = cloud.
+    """
+    h, w = image.shape[:2]
+    write_image(split_dir / "images" / f"{stem}{image_suffix}", image)
+    lines = label_lines(classes, polygons_px, w, h)
+    label_path = split_dir / "labels" / f"{stem}.txt"
+    label_path.parent.mkdir(parents=True, exist_ok=True)
+    label_path.write_text("\n".join(lines) + ("\n" if lines else ""), encoding="utf-8")
+    write_image(split_dir / "masks" / f"{stem}.png", ((np.asarray(mask) != 0) * 255).astype(np.uint8))
+
+
+def write_dataset_yaml(root: Path, names: Sequence[str], filename: str = "dataset.yaml", channels: int = 3) -> Path:
+    """Write the Ultralytics dataset yaml (``path``, ``train``, ``val``, ``names``, ``channels``)."""
+    data = {
+        "path": ".",
+        "train": "train/images",
+        "val": "val/images",
+        "names": {i: n for i, n in enumerate(names)},
+        "channels": int(channels),
+    }
+    p = Path(root) / filename
+    p.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return p

@@ -1,0 +1,1 @@
+"""skysense.export (see DESIGN.md's subpackage table)."""

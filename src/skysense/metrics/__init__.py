@@ -1,0 +1,1 @@
+"""skysense.metrics (see DESIGN.md's subpackage table)."""

@@ -1,0 +1,1 @@
+"""skysense.report (see DESIGN.md's subpackage table)."""

@@ -1,0 +1,1 @@
+"""skysense.sim (see DESIGN.md's subpackage table)."""

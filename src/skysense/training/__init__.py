@@ -1,0 +1,1 @@
+"""skysense.training (see DESIGN.md's subpackage table)."""
