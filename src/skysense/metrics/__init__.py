@@ -1,1 +1,22 @@
-"""skysense.metrics (see DESIGN.md's subpackage table)."""
+"""Metrics: segmentation (instance masks and boxes as ``yolo val`` reports them, and pixels).
+
+numpy and pycocotools only: never torch (the runtime installs without it).
+"""
+
+from skysense.metrics.ap import IOU_THRESHOLDS, APResult, ap_coco, ap_per_class, ap_ultralytics
+from skysense.metrics.matching import box_iou, mask_iou, masks_to_boxes, match_predictions
+from skysense.metrics.segmentation import SegmentationEvaluator, pixel_scores
+
+__all__ = [
+    "IOU_THRESHOLDS",
+    "APResult",
+    "SegmentationEvaluator",
+    "ap_coco",
+    "ap_per_class",
+    "ap_ultralytics",
+    "box_iou",
+    "mask_iou",
+    "masks_to_boxes",
+    "match_predictions",
+    "pixel_scores",
+]
