@@ -17,6 +17,7 @@ from skysense.core.errors import SkysenseError
 
 #: sub-command name -> "module:attribute" of its click command (one explicit registry).
 COMMANDS: dict[str, str] = {
+    "data": "skysense.commands.data:data",
 }
 
 
@@ -56,7 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
     try:
-        cli.main(args=args, prog_name="skysense", standalone_mode=False)
+        rv = cli.main(args=args, prog_name="skysense", standalone_mode=False)
+        if isinstance(rv, int) and rv:  # ctx.exit(n) / click.exceptions.Exit(n) in a command
+            return rv
     except click.exceptions.Exit as exc:
         return int(exc.exit_code)
     except click.UsageError as exc:

@@ -1,26 +1,93 @@
-"""Cloud segmentation datasets: layouts, loaders, checks, conversion, split and augmentation."""
+"""Cloud segmentation datasets: layouts, loaders, checks, conversion, split and augmentation.
 
+``import skysense.datasets`` stays light (numpy, OpenCV, PyYAML): ``build_augmenter`` and
+``Augmenter`` live in ``skysense.datasets.augment``, which imports albumentations (and
+through it torch), and are loaded on first use.
+"""
+
+from typing import Any
+
+from skysense.datasets.augment_config import (
+    ALLOWED_TRANSFORMS,
+    AugmentConfig,
+    TransformSpec,
+    load_augment_config,
+)
+from skysense.datasets.check import CheckReport, check_dataset, first_problems, inspect_dataset
+from skysense.datasets.clipcheck import check_clip
+from skysense.datasets.convert import convert_dataset
+from skysense.datasets.dsyaml import DatasetYaml, parse_dataset_yaml, read_dataset_yaml
+from skysense.datasets.images import read_image, read_mask
+from skysense.datasets.labels import LabelError, LabelInstance, parse_labels, scan_labels
+from skysense.datasets.layout import resolve_layout, split_indices
+from skysense.datasets.loader import SegmentationDataset, load_sample, open_dataset
 from skysense.datasets.polygons import (
     denormalize_polygon,
+    mask_to_instances,
     mask_to_polygons,
     normalize_polygon,
     polygon_to_mask,
     polygons_to_mask,
 )
+from skysense.datasets.problems import Problem
 from skysense.datasets.sample import Sample
+from skysense.datasets.split import split_dataset
 from skysense.datasets.toy import make_toy_dataset, make_toy_sample
 from skysense.datasets.writers import label_lines, write_dataset_yaml, write_image, write_sample
 
+_LAZY = {"Augmenter": "skysense.datasets.augment", "build_augmenter": "skysense.datasets.augment",
+         "augment_dataset": "skysense.datasets.augment"}
+
+
+def __getattr__(name: str) -> Any:
+    """Load the albumentations-backed names on first use (see the module docstring)."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'skysense.datasets' has no attribute {name!r}")
+
+
 __all__ = [
+    "ALLOWED_TRANSFORMS",
+    "AugmentConfig",
+    "Augmenter",
+    "CheckReport",
+    "DatasetYaml",
+    "LabelError",
+    "LabelInstance",
+    "Problem",
     "Sample",
+    "SegmentationDataset",
+    "TransformSpec",
+    "augment_dataset",
+    "build_augmenter",
+    "check_clip",
+    "check_dataset",
+    "convert_dataset",
     "denormalize_polygon",
+    "first_problems",
+    "inspect_dataset",
     "label_lines",
+    "load_augment_config",
+    "load_sample",
     "make_toy_dataset",
     "make_toy_sample",
+    "mask_to_instances",
     "mask_to_polygons",
     "normalize_polygon",
+    "open_dataset",
+    "parse_dataset_yaml",
+    "parse_labels",
     "polygon_to_mask",
     "polygons_to_mask",
+    "read_dataset_yaml",
+    "read_image",
+    "read_mask",
+    "resolve_layout",
+    "scan_labels",
+    "split_dataset",
+    "split_indices",
     "write_dataset_yaml",
     "write_image",
     "write_sample",

@@ -8,7 +8,9 @@ import numpy as np
 from skysense.core.checks import check_shape
 
 
-def mask_to_polygons(mask: np.ndarray, min_area: float = 16.0, epsilon_px: float = 1.0) -> list[np.ndarray]:
+def mask_to_polygons(
+    mask: np.ndarray, min_area: float = 16.0, epsilon_px: float = 1.0
+) -> list[np.ndarray]:
     """Outer contours of a binary mask as polygons in pixel coordinates.
 
     Each connected region gives one polygon (holes are not represented: YOLO-seg labels
@@ -40,7 +42,8 @@ def mask_to_polygons(mask: np.ndarray, min_area: float = 16.0, epsilon_px: float
 def polygons_to_mask(polygons: list[np.ndarray], height: int, width: int) -> np.ndarray:
     """Fill pixel-coordinate polygons (each (K, 2)) into one (H, W) bool mask."""
     mask = np.zeros((height, width), np.uint8)
-    pts = [np.round(np.asarray(p, dtype=float)).astype(np.int32).reshape(-1, 1, 2) for p in polygons if len(p) >= 3]
+    pts = [np.round(np.asarray(p, dtype=float)).astype(np.int32).reshape(-1, 1, 2)
+           for p in polygons if len(p) >= 3]
     if pts:
         cv2.fillPoly(mask, pts, 1)
     return mask.astype(bool)
@@ -60,3 +63,36 @@ def normalize_polygon(polygon: np.ndarray, width: int, height: int) -> np.ndarra
 def denormalize_polygon(polygon: np.ndarray, width: int, height: int) -> np.ndarray:
     """YOLO's normalised coordinates (K, 2) to pixel coordinates."""
     return np.asarray(polygon, dtype=float) * np.array([width, height], dtype=float)
+
+
+def mask_to_instances(
+    mask: np.ndarray, min_area: float = 16.0, epsilon_px: float = 1.0
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Split a binary cloud mask into instances: its 8-connected components.
+
+    Each component of at least ``min_area`` pixels is one instance; its mask is exactly the
+    component's pixels (holes kept) and its polygon the traced outer contour, simplified by
+    Douglas–Peucker with ``epsilon_px``. Smaller components are dropped (speckle).
+
+    Returns:
+        ``(masks, polygons)``: (N, H, W) bool and N (K, 2) float pixel polygons.
+    """
+    m = (check_shape(np.asarray(mask), ["H", "W"], "mask") != 0).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    masks, polys = [], []
+    for k in range(1, n):
+        x, y, w, h, area = (int(v) for v in stats[k])
+        if area < min_area:
+            continue
+        crop = (labels[y:y + h, x:x + w] == k).astype(np.uint8)
+        contours, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        c = max(contours, key=cv2.contourArea)
+        if epsilon_px > 0:
+            c = cv2.approxPolyDP(c, epsilon_px, True)
+        pts = c.reshape(-1, 2).astype(float) + np.array([x, y], float)
+        if len(pts) < 3:  # a one- or two-pixel-wide sliver: use its bounding box
+            pts = np.array([[x, y], [x + w - 1, y], [x + w - 1, y + h - 1], [x, y + h - 1]], float)
+        masks.append(labels == k)
+        polys.append(pts)
+    stack = np.stack(masks) if masks else np.zeros((0, *m.shape), bool)
+    return stack, polys

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
@@ -15,14 +19,50 @@ from skysense.datasets.polygons import normalize_polygon
 SPLITS = ("train", "val")
 
 
-def label_lines(classes: Sequence[int], polygons_px: Sequence[np.ndarray], width: int, height: int) -> list[str]:
+def label_lines(
+    classes: Sequence[int], polygons_px: Sequence[np.ndarray], width: int, height: int
+) -> list[str]:
     """YOLO segmentation label lines ``class x1 y1 x2 y2 ...`` (normalised, 6 decimals)."""
     lines = []
-    for cls, poly in zip(classes, polygons_px):
+    for cls, poly in zip(classes, polygons_px, strict=True):
         norm = normalize_polygon(poly, width, height)
         coords = " ".join(f"{v:.6f}" for v in norm.ravel())
         lines.append(f"{int(cls)} {coords}")
     return lines
+
+
+def binary_mask_image(mask: np.ndarray) -> np.ndarray:
+    """A mask as the 8-bit 0/255 image the layout stores (nonzero input = cloud)."""
+    return ((np.asarray(mask) != 0) * 255).astype(np.uint8)
+
+
+def write_label_file(path: Path, lines: Sequence[str]) -> None:
+    """Write a YOLO label file (one polygon per line; an empty file means no instance)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + ("\n" if lines else ""), encoding="utf-8")
+
+
+@contextmanager
+def staged_output(out: str | Path) -> Iterator[Path]:
+    """Build a dataset in a hidden sibling folder and move it to ``out`` only when complete.
+
+    A reader never sees a half-written dataset, and an error (or Ctrl-C) leaves nothing
+    behind: the staging folder is removed and ``out`` is untouched.
+
+    Raises:
+        DataError: ``out`` exists already (nothing is overwritten).
+    """
+    out = Path(out)
+    if out.exists():
+        raise DataError("exists already; choose another --out or remove it first", out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".partial"))
+    try:
+        yield tmp
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def write_image(path: Path, image: np.ndarray) -> None:
@@ -56,14 +96,17 @@ def write_sample(
     h, w = image.shape[:2]
     write_image(split_dir / "images" / f"{stem}{image_suffix}", image)
     lines = label_lines(classes, polygons_px, w, h)
-    label_path = split_dir / "labels" / f"{stem}.txt"
-    label_path.parent.mkdir(parents=True, exist_ok=True)
-    label_path.write_text("\n".join(lines) + ("\n" if lines else ""), encoding="utf-8")
-    write_image(split_dir / "masks" / f"{stem}.png", ((np.asarray(mask) != 0) * 255).astype(np.uint8))
+    write_label_file(split_dir / "labels" / f"{stem}.txt", lines)
+    write_image(split_dir / "masks" / f"{stem}.png", binary_mask_image(mask))
 
 
-def write_dataset_yaml(root: Path, names: Sequence[str], filename: str = "dataset.yaml", channels: int = 3) -> Path:
-    """Write the Ultralytics dataset yaml (``path``, ``train``, ``val``, ``names``, ``channels``)."""
+def write_dataset_yaml(
+    root: Path, names: Sequence[str], filename: str = "dataset.yaml", channels: int = 3
+) -> Path:
+    """Write the Ultralytics dataset yaml (``path``, ``train``, ``val``, ``names``, ``channels``).
+
+    ``path: .`` means the yaml's own folder, so the dataset can be moved as a whole.
+    """
     data = {
         "path": ".",
         "train": "train/images",

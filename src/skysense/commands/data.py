@@ -1,0 +1,169 @@
+"""``skysense data``: check, convert, split and augment segmentation datasets (and check clips)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from skysense.commands._common import progress
+
+
+@click.group("data")
+def data() -> None:
+    """Check, convert, split and augment cloud segmentation datasets.
+
+    \b
+    Layouts: MLAD-C (a dataset yaml with train/ and val/, each with images/, labels/,
+    masks/), full_hd_mladc / MLSD-C pair folders (images/ + masks/), and clips.
+    """
+
+
+@data.command("check")
+@click.argument("path", type=click.Path(path_type=Path))
+@click.option("--workers", default=4, show_default=True, help="Image decoding threads.")
+def check(path: Path, workers: int) -> None:
+    """Check a dataset (folder or yaml) or a clip; list every problem, one per line.
+
+    Exits 1 when anything is wrong, 0 with a summary (images, instances, cloud pixel
+    fraction, sizes) when all is well.
+
+    \b
+    Examples:
+      skysense data check MLAD-C/augmented_mladc/mladc.yaml
+      skysense data check full_hd_mladc
+      skysense data check clip250
+    """
+    from skysense.datasets.check import inspect_dataset, is_clip_path
+
+    if is_clip_path(path):
+        from skysense.datasets.clipcheck import check_clip, clip_summary
+
+        problems = check_clip(path)
+        summary = [] if problems else clip_summary(path)
+    else:
+        report = inspect_dataset(
+            path,
+            progress=lambda it, total: progress(it, total=total, desc="check", unit="img"),
+            workers=workers,
+        )
+        problems, summary = report.problems, report.summary_lines()
+    for p in problems:
+        click.echo(str(p))
+    if problems:
+        click.echo(f"{len(problems)} problem(s) in {path}", err=True)
+        raise click.exceptions.Exit(1)
+    click.echo(f"{path}: OK")
+    for line in summary:
+        click.echo(f"  {line}")
+
+
+@data.command("convert")
+@click.argument("src", type=click.Path(exists=True, path_type=Path))
+@click.option("--out", required=True, type=click.Path(path_type=Path), help="New dataset folder.")
+@click.option(
+    "--to",
+    "to",
+    required=True,
+    type=click.Choice(["yolo", "masks", "coco"]),
+    help="yolo: images + labels; masks: images + 0/255 masks; coco: instance JSON (RLE).",
+)
+@click.option("--val-frac", default=0.3, show_default=True, help="Split of a pair-folder source.")
+@click.option("--seed", default=0, show_default=True, help="Split seed of a pair-folder source.")
+def convert(src: Path, out: Path, to: str, val_frac: float, seed: int) -> None:
+    """Convert a dataset between layouts, or export COCO instance JSON.
+
+    \b
+    Examples:
+      skysense data convert full_hd_mladc --out full_hd_yolo --to yolo
+      skysense data convert synth --out synth_coco --to coco
+    """
+    from skysense.datasets.convert import convert_dataset
+
+    convert_dataset(
+        src,
+        out,
+        to,
+        val_frac=val_frac,
+        seed=seed,
+        progress=lambda it, total, desc: progress(it, total=total, desc=desc, unit="img"),
+    )
+    click.echo(f"wrote {out}")
+
+
+@data.command("split")
+@click.argument("src", type=click.Path(exists=True, path_type=Path))
+@click.option("--out", required=True, type=click.Path(path_type=Path), help="New dataset folder.")
+@click.option("--val-frac", default=0.3, show_default=True, help="Validation share.")
+@click.option("--seed", default=0, show_default=True, help="Split seed.")
+@click.option("--link", is_flag=True, help="Symlink the files instead of copying them.")
+def split(src: Path, out: Path, val_frac: float, seed: int, link: bool) -> None:
+    """Write a deterministic train/val split (default 70:30) as a new dataset.
+
+    \b
+    Examples:
+      skysense data split full_hd_mladc --out full_hd_split
+      skysense data split full_hd_mladc --out fhd_80_20 --val-frac 0.2 --seed 1 --link
+    """
+    from skysense.datasets.split import split_dataset
+
+    split_dataset(
+        src,
+        out,
+        val_frac=val_frac,
+        seed=seed,
+        link=link,
+        progress=lambda it, total, desc: progress(it, total=total, desc=desc, unit="img"),
+    )
+    click.echo(f"wrote {out}")
+
+
+@data.command("augment")
+@click.argument("src", type=click.Path(exists=True, path_type=Path))
+@click.option("--out", required=True, type=click.Path(path_type=Path), help="New dataset folder.")
+@click.option(
+    "--config",
+    "config",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Augmentation recipe (default: configs/augment/default.yaml).",
+)
+@click.option("--copies", default=1, show_default=True, help="Augmented versions per image.")
+@click.option("--seed", default=0, show_default=True, help="Seed; a rerun writes the same files.")
+@click.option(
+    "--splits",
+    default="train",
+    show_default=True,
+    help="Comma-separated splits to augment; the others are copied unchanged.",
+)
+@click.option("--no-originals", is_flag=True, help="Leave the original images out.")
+def augment(
+    src: Path,
+    out: Path,
+    config: Path | None,
+    copies: int,
+    seed: int,
+    splits: str,
+    no_originals: bool,
+) -> None:
+    """Write an augmented copy of a dataset in the same layout (offline augmentation).
+
+    \b
+    Examples:
+      skysense data augment synth --out synth_aug --copies 4
+      skysense data augment synth --out synth_aug --config configs/augment/default.yaml --seed 3
+    """
+    from skysense.datasets.augment import augment_dataset
+    from skysense.datasets.augment_config import load_augment_config
+
+    cfg = load_augment_config(config)
+    augment_dataset(
+        src,
+        out,
+        cfg,
+        copies=copies,
+        seed=seed,
+        splits=tuple(s.strip() for s in splits.split(",") if s.strip()),
+        keep_originals=not no_originals,
+        progress=lambda it, total, desc: progress(it, total=total, desc=desc, unit="img"),
+    )
+    click.echo(f"wrote {out}")

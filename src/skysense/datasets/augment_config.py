@@ -1,0 +1,102 @@
+"""The augmentation recipe as a frozen dataclass (torch-free; ``augment.py`` builds it).
+
+A recipe is an ordered list of albumentations transforms, each named by its albumentations
+class (from ``ALLOWED_TRANSFORMS``) with its probability and keyword arguments, exactly as
+albumentations 2.0.8 spells them; ``build_augmenter`` validates them strictly, so a
+misspelt or 1.x-style argument (``fog_coef_lower``) is an error, not a warning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from skysense.core.config import load_config
+
+#: the transforms a recipe may use: those that matter for airborne clouds (photometric:
+#: brightness, contrast, gamma, hue/saturation, haze, sun flare, motion blur, noise, JPEG
+#: artefacts; geometric: flips, scale, crop, small rotations) and a few helpers.
+ALLOWED_TRANSFORMS = (
+    "RandomBrightnessContrast",
+    "RandomGamma",
+    "HueSaturationValue",
+    "RandomToneCurve",
+    "CLAHE",
+    "RandomFog",
+    "RandomSunFlare",
+    "RandomShadow",
+    "MotionBlur",
+    "GaussianBlur",
+    "Defocus",
+    "GaussNoise",
+    "ISONoise",
+    "ImageCompression",
+    "ToGray",
+    "HorizontalFlip",
+    "Affine",
+    "Rotate",
+    "SafeRotate",
+    "RandomScale",
+    "RandomResizedCrop",
+    "RandomSizedCrop",
+    "RandomCrop",
+    "PadIfNeeded",
+    "Resize",
+    "LongestMaxSize",
+)
+
+
+@dataclass(frozen=True)
+class TransformSpec:
+    """One step of a recipe.
+
+    Attributes:
+        name: the albumentations class name (one of ``ALLOWED_TRANSFORMS``).
+        p: the probability it is applied.
+        params: its keyword arguments (albumentations 2.0.8 names).
+    """
+
+    name: str
+    p: float = 0.5
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.name not in ALLOWED_TRANSFORMS:
+            raise ValueError(
+                f"unknown transform {self.name!r} (allowed: {', '.join(ALLOWED_TRANSFORMS)})"
+            )
+        if not 0.0 <= self.p <= 1.0:
+            raise ValueError(f"{self.name}: p must be in [0, 1], got {self.p}")
+        if "p" in self.params:
+            raise ValueError(f"{self.name}: give p next to params, not inside them")
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """An augmentation recipe (``configs/augment/*.yaml``).
+
+    Attributes:
+        transforms: applied in order to the image and every instance mask together.
+        min_area: px²; an instance smaller than this after the transform (cropped away,
+            shrunk) is dropped, and so is each smaller piece of one that was cut in two.
+        epsilon_px: Douglas–Peucker tolerance for the polygons re-traced from the masks.
+    """
+
+    transforms: tuple[TransformSpec, ...] = ()
+    min_area: float = 16.0
+    epsilon_px: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.min_area < 0 or self.epsilon_px < 0:
+            raise ValueError("min_area and epsilon_px must be >= 0")
+
+
+def default_augment_config_path() -> Path:
+    """``configs/augment/default.yaml`` of this source tree."""
+    return Path(__file__).resolve().parents[3] / "configs" / "augment" / "default.yaml"
+
+
+def load_augment_config(path: str | Path | None = None) -> AugmentConfig:
+    """Load a recipe (the default recipe when ``path`` is None); errors name key and file."""
+    return load_config(default_augment_config_path() if path is None else path, AugmentConfig)

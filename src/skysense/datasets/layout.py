@@ -1,0 +1,250 @@
+"""Finding a dataset's files: which layout a path is, and which image goes with which label/mask.
+
+Three layouts (DESIGN.md "Segmentation datasets"):
+
+- ``yaml``: a dataset yaml (given, or found at the root); its split entries are folders
+  (``train/images`` or ``train``) or ``.txt`` image lists. Labels live in the sibling
+  ``labels/`` folder of an ``images/`` folder (Ultralytics' rule), masks in ``masks/``.
+- ``splits``: ``train/`` and/or ``val/`` folders with ``images/``, ``labels/``, ``masks/`` but
+  no yaml (one class, ``cloud``).
+- ``pairs``: ``images/`` with ``masks/`` and/or ``labels/`` at the root and no split
+  (``full_hd_mladc``, MLSD-C); split on the fly with ``split_indices``.
+
+Only directory listings happen here (``os.scandir``), never image reads, so opening a
+5,488-image dataset takes milliseconds.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from skysense.core.errors import DataError
+from skysense.datasets.dsyaml import DatasetYaml, find_dataset_yaml, read_dataset_yaml
+from skysense.datasets.images import IMAGE_SUFFIXES
+from skysense.datasets.problems import Problem
+
+DEFAULT_NAMES = ("cloud",)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One image and the files that label it."""
+
+    stem: str
+    split: str
+    image: Path
+    label: Path | None = None
+    mask: Path | None = None
+
+
+@dataclass
+class Source:
+    """One image folder (or image list) with its label and mask folders, as found on disk."""
+
+    split: str
+    where: Path
+    label_dir: Path | None = None
+    mask_dir: Path | None = None
+    entries: list[Entry] = field(default_factory=list)
+    duplicates: list[tuple[Path, Path]] = field(default_factory=list)  # (kept, also present)
+    orphan_labels: list[Path] = field(default_factory=list)
+    orphan_masks: list[Path] = field(default_factory=list)
+
+
+@dataclass
+class Layout:
+    """What a dataset path holds.
+
+    Attributes:
+        kind: ``"yaml"``, ``"splits"`` or ``"pairs"``.
+        root: the dataset folder.
+        names: the class names.
+        channels: the declared channel count (yaml ``channels``), or None.
+        yaml: the parsed yaml, for the ``yaml`` kind.
+        sources: the image sources, each with its split (``"all"`` for pairs).
+        problems: structural problems (missing split folders, yaml entries that do not exist).
+        notes: remarks for the user.
+    """
+
+    kind: str
+    root: Path
+    names: tuple[str, ...]
+    channels: int | None
+    yaml: DatasetYaml | None
+    sources: list[Source]
+    problems: list[Problem] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def entries(self, split: str = "all") -> list[Entry]:
+        """Entries of one split (``"all"``: every source's), in a stable order."""
+        return [e for s in self.sources if split in ("all", s.split) for e in s.entries]
+
+
+def _files_by_stem(folder: Path | None, suffixes: Iterable[str]) -> dict[str, list[Path]]:
+    out: dict[str, list[Path]] = {}
+    if folder is None or not folder.is_dir():
+        return out
+    suffixes = tuple(suffixes)
+    with os.scandir(folder) as it:
+        for de in it:
+            if de.name.startswith(".") or not de.is_file():
+                continue
+            p = Path(de.path)
+            if p.suffix.lower() in suffixes:
+                out.setdefault(p.stem, []).append(p)
+    for v in out.values():
+        v.sort()
+    return out
+
+
+def scan_folder(
+    split: str, image_dir: Path, label_dir: Path | None, mask_dir: Path | None
+) -> Source:
+    """Pair the files of one image folder with its label and mask folders by stem."""
+    images = _files_by_stem(image_dir, IMAGE_SUFFIXES)
+    labels = _files_by_stem(label_dir, (".txt",))
+    masks = _files_by_stem(mask_dir, IMAGE_SUFFIXES)
+    src = Source(
+        split,
+        image_dir,
+        label_dir if label_dir is not None and label_dir.is_dir() else None,
+        mask_dir if mask_dir is not None and mask_dir.is_dir() else None,
+    )
+    for stem in sorted(images):
+        files = images[stem]
+        src.duplicates.extend((files[0], f) for f in files[1:])
+        mfiles = masks.get(stem, [])
+        src.duplicates.extend((mfiles[0], f) for f in mfiles[1:])
+        label = labels.get(stem, [None])[0]
+        src.entries.append(Entry(stem, split, files[0], label, mfiles[0] if mfiles else None))
+    src.orphan_labels = [labels[s][0] for s in sorted(labels) if s not in images]
+    src.orphan_masks = [masks[s][0] for s in sorted(masks) if s not in images]
+    return src
+
+
+def _sibling(path: Path, old: str, new: str) -> Path | None:
+    parts = list(path.parts)
+    for i in range(len(parts) - 2, -1, -1):
+        if parts[i] == old:
+            parts[i] = new
+            return Path(*parts)
+    return None
+
+
+def _scan_list(split: str, list_file: Path) -> Source:
+    """An Ultralytics ``.txt`` image list: one image path per line, relative to its folder."""
+    src = Source(split, list_file)
+    try:
+        lines = list_file.read_text(encoding="utf-8-sig").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataError(f"cannot read image list: {exc}", list_file) from exc
+    for line in lines:
+        line = line.strip()
+        if not line:
+            continue
+        img = Path(line)
+        img = img if img.is_absolute() else list_file.parent / img
+        label = _sibling(img, "images", "labels")
+        label = label.with_suffix(".txt") if label is not None else img.with_suffix(".txt")
+        mask = None
+        mask_like = _sibling(img, "images", "masks")
+        if mask_like is not None:
+            found = [
+                mask_like.with_suffix(s)
+                for s in IMAGE_SUFFIXES
+                if mask_like.with_suffix(s).is_file()
+            ]
+            mask = found[0] if found else None
+        src.entries.append(Entry(img.stem, split, img, label if label.is_file() else None, mask))
+    return src
+
+
+def _scan_split_dir(split: str, d: Path) -> Source:
+    image_dir = d / "images" if (d / "images").is_dir() else d
+    if image_dir.name == "images":
+        return scan_folder(
+            split, image_dir, image_dir.parent / "labels", image_dir.parent / "masks"
+        )
+    return scan_folder(split, image_dir, image_dir, None)
+
+
+def _from_yaml(yaml_path: Path) -> Layout:
+    y = read_dataset_yaml(yaml_path)
+    layout = Layout("yaml", yaml_path.parent, y.names, y.channels, y, [], notes=list(y.notes))
+    for split, entries in y.splits.items():
+        for p in entries:
+            if p.is_file() and p.suffix.lower() == ".txt":
+                layout.sources.append(_scan_list(split, p))
+            elif p.is_dir():
+                layout.sources.append(_scan_split_dir(split, p))
+            else:
+                layout.problems.append(Problem(yaml_path, f"{split}: {p} does not exist"))
+    return layout
+
+
+def resolve_layout(path: str | Path) -> Layout:
+    """Find out what a dataset path is and list its files (no image is read).
+
+    Args:
+        path: a dataset yaml, a folder with one, a ``train/``/``val/`` folder, or a pair
+            folder (``images/`` + ``masks/`` and/or ``labels/``).
+
+    Raises:
+        DataError: the path does not exist, is a clip, or holds no known layout; a bad yaml.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise DataError("not found", path)
+    if path.is_file():
+        if path.suffix.lower() not in (".yaml", ".yml"):
+            raise DataError("expected a dataset folder or a dataset yaml", path)
+        if path.name == "clip.yaml":
+            raise DataError(
+                "this is a clip, not a dataset (skysense data check accepts both)", path
+            )
+        return _from_yaml(path)
+    if (path / "clip.yaml").is_file():
+        raise DataError("this is a clip (clip.yaml), not a dataset", path)
+    yaml_path = find_dataset_yaml(path)
+    if yaml_path is not None:
+        return _from_yaml(yaml_path)
+    splits = [s for s in ("train", "val") if (path / s).is_dir()]
+    if splits:
+        layout = Layout(
+            "splits",
+            path,
+            DEFAULT_NAMES,
+            None,
+            None,
+            [_scan_split_dir(s, path / s) for s in splits],
+        )
+        layout.notes.append("no dataset yaml: one class, 'cloud'")
+        return layout
+    if (path / "images").is_dir():
+        src = scan_folder("all", path / "images", path / "labels", path / "masks")
+        return Layout("pairs", path, DEFAULT_NAMES, None, None, [src])
+    raise DataError(
+        "no dataset here: expected a dataset yaml, train/ and val/ folders, "
+        "or images/ with masks/ or labels/",
+        path,
+    )
+
+
+def split_indices(n: int, val_frac: float, seed: int) -> np.ndarray:
+    """A deterministic train/val assignment: a bool array, True = validation.
+
+    ``round(n * val_frac)`` items go to validation, chosen by a permutation from
+    ``np.random.default_rng(seed)``; callers pass items in a stable (sorted) order, so the
+    same files, fraction and seed always give the same split.
+    """
+    if not 0.0 <= val_frac <= 1.0:
+        raise DataError(f"val_frac must be in [0, 1], got {val_frac}")
+    is_val = np.zeros(n, bool)
+    n_val = round(n * val_frac)
+    is_val[np.random.default_rng(seed).permutation(n)[:n_val]] = True
+    return is_val
