@@ -18,6 +18,7 @@ from skysense.core.errors import SkysenseError
 #: sub-command name -> "module:attribute" of its click command (one explicit registry).
 COMMANDS: dict[str, str] = {
     "data": "skysense.commands.data:data",
+    "eval": "skysense.commands.eval:eval_cmd",
 }
 
 

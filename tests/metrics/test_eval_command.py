@@ -1,0 +1,107 @@
+"""``skysense eval`` end to end with the classical baseline on tiny toy datasets."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from skysense.cli import main
+from skysense.datasets import open_dataset
+from skysense.datasets.toy import make_toy_dataset
+
+#: What DESIGN.md says ``eval --json`` writes, plus the box metrics the issue asks for.
+REQUIRED = ("precision", "recall", "mAP50", "mAP50_95", "box_precision", "box_recall",
+            "box_mAP50", "box_mAP50_95", "pixel_precision", "pixel_recall", "pixel_iou",
+            "pixel_f1", "images", "instances", "ms_per_image")
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    return make_toy_dataset(tmp_path_factory.mktemp("eval") / "toy", 2, 5, size=(128, 96), seed=2)
+
+
+def test_eval_classical_writes_json_and_table(toy, tmp_path, capsys) -> None:
+    out = tmp_path / "res" / "val.json"
+    rc = main(["eval", "--model", "classical", "--data", str(toy), "--json", str(out)])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "mAP50-95" in printed and "pixel_iou" in printed and "ms per image" in printed
+    res = json.loads(out.read_text())
+    for key in REQUIRED:
+        assert key in res, key
+    val = open_dataset(toy, "val")
+    assert res["images"] == len(val) == 5
+    assert res["instances"] == sum(len(s.masks) for s in val)
+    assert res["pixel_iou"] > 0.9 and res["mAP50"] > 0.9  # the toy blobs are easy for it
+    assert res["ms_per_image"] > 0 and res["model"] == "classical" and res["split"] == "val"
+    assert not list(out.parent.glob("*.tmp"))
+
+
+def test_eval_train_split_and_grayscale(tmp_path) -> None:
+    gray = make_toy_dataset(tmp_path / "gray", 3, 1, size=(96, 64), channels=1, seed=4)
+    out = tmp_path / "g.json"
+    assert main(["eval", "--model", "classical", "--data", str(gray), "--split", "train",
+                 "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["images"] == 3 and res["pixel_iou"] > 0.85
+
+
+def test_eval_detects_a_bad_segmenter(toy, tmp_path, monkeypatch) -> None:
+    """The figures come from the predictions: a segmenter that returns nothing scores 0."""
+    from skysense.commands import eval as eval_mod
+    from skysense.inference.result import Segmentation
+
+    def nothing(*_a, **_k):
+        return lambda image: Segmentation.empty(*image.shape[:2])
+
+    monkeypatch.setattr(eval_mod, "build_predictor", nothing)
+    out = tmp_path / "none.json"
+    assert main(["eval", "--model", "classical", "--data", str(toy), "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["mAP50"] == 0.0 and res["pixel_recall"] == 0.0 and res["instances"] > 0
+
+
+def test_bad_model_keeps_old_json(toy, tmp_path, capsys) -> None:
+    out = tmp_path / "keep.json"
+    out.write_text('{"old": true}\n')
+    for model, words in ((str(tmp_path / "missing.onnx"), "not found"),
+                         (str(tmp_path / "weights.h5"), "expected a .onnx")):
+        rc = main(["eval", "--model", model, "--data", str(toy), "--json", str(out)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 1 and words in err[-1] and model in err[-1]
+        assert out.read_text() == '{"old": true}\n'
+
+
+def test_bad_dataset_and_options(tmp_path, capsys) -> None:
+    assert main(["eval", "--model", "classical", "--data", str(tmp_path / "nope")]) == 1
+    assert "nope" in capsys.readouterr().err
+    toy = make_toy_dataset(tmp_path / "t", 1, 1, size=(64, 48), seed=0)
+    assert main(["eval", "--model", "classical", "--data", str(toy), "--conf", "1.5"]) == 2
+
+
+def test_help_has_examples(capsys) -> None:
+    assert main(["eval", "--help"]) == 0
+    text = capsys.readouterr().out
+    assert "skysense eval --model classical" in text and "--pixel-conf" in text
+
+
+def test_json_is_finite_numbers(toy, tmp_path) -> None:
+    out = tmp_path / "f.json"
+    main(["eval", "--model", "classical", "--data", str(toy), "--json", str(out)])
+    res = json.loads(out.read_text())
+    assert all(np.isfinite(res[k]) for k in REQUIRED)
+    assert set(res["per_class"]) == {"cloud"}
+
+
+def test_classical_eval_never_imports_torch(toy) -> None:
+    """The runtime side (metrics, classical baseline, ONNX path) must run without torch."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from skysense.cli import main; "
+            f"rc = main(['eval', '--model', 'classical', '--data', {str(toy)!r}]); "
+            "sys.exit(10 if 'torch' in sys.modules else rc)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-500:]
