@@ -257,3 +257,19 @@ def test_ap_functions_direct() -> None:
     assert res.map50() == 0.0 and res.mp == 0.0
     none = ap_per_class(np.zeros((0, 10), bool), np.zeros(0), np.zeros(0), np.zeros(0))
     assert none.map50_95() == 0.0  # no ground truth at all: 0, as Ultralytics
+
+
+def test_numpy_mask_iou_equals_pycocotools(scene) -> None:
+    """The evaluator's extent-cropped numpy IoU against pycocotools' RLE IoU, on random
+    ellipses (overlapping, disjoint, touching), with a reordering index."""
+    from skysense.metrics.matching import encode_masks, rle_iou
+
+    gts, preds = scene
+    checked = 0
+    for g, p in zip(gts, preds, strict=True):
+        order = np.argsort(-p.scores)
+        ours = mask_iou(p.masks, g.masks, order)
+        ref = rle_iou(encode_masks(p.masks[order]), encode_masks(g.masks))
+        np.testing.assert_allclose(ours, ref, atol=1e-12)
+        checked += int((ref > 0).sum())
+    assert checked > 40

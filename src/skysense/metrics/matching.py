@@ -1,8 +1,9 @@
 """IoU matrices and the matching of detections to ground truth, per image.
 
-Mask IoU goes through pycocotools' run-length encoding (the COCO reference implementation,
-exact pixel counts, and small: an RLE is a few hundred bytes where the mask is megabytes).
-Box IoU is plain numpy with the COCO convention (continuous coordinates, no +1).
+Mask IoU is exact pixel counting in numpy, restricted to the overlap of the masks' extents
+(fast at full HD, where pycocotools' RLE path spends most of its time re-ordering each mask to
+column-major); pycocotools' RLE IoU stays here as the reference it is tested against. Box IoU
+is plain numpy with the COCO convention (continuous coordinates, no +1).
 """
 
 from __future__ import annotations
@@ -25,16 +26,65 @@ def encode_masks(masks: np.ndarray) -> list[dict]:
 
 
 def rle_iou(pred: Sequence[dict], gt: Sequence[dict]) -> np.ndarray:
-    """(N, M) IoU between prediction and ground-truth RLEs (no crowd regions)."""
+    """(N, M) IoU between prediction and ground-truth RLEs with pycocotools (no crowd regions)."""
     if len(pred) == 0 or len(gt) == 0:
         return np.zeros((len(pred), len(gt)))
     iou = mask_utils.iou(list(pred), list(gt), [0] * len(gt))
     return np.asarray(iou, float).reshape(len(pred), len(gt))
 
 
-def mask_iou(pred_masks: np.ndarray, gt_masks: np.ndarray) -> np.ndarray:
-    """(N, M) IoU between (N, H, W) and (M, H, W) boolean masks."""
-    return rle_iou(encode_masks(pred_masks), encode_masks(gt_masks))
+def mask_extents(masks: np.ndarray, indices: Sequence[int] | np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel extents and areas of ``masks[indices]`` (all masks by default).
+
+    Returns:
+        (K, 4) int ``y0, y1, x0, x1`` (end-exclusive; all 0 for an empty mask) and (K,) areas.
+    """
+    idx = range(len(masks)) if indices is None else indices
+    ext, area = [], []
+    for i in idx:
+        m = masks[int(i)]
+        rows = np.flatnonzero(m.any(1))
+        if rows.size == 0:
+            ext.append((0, 0, 0, 0))
+            area.append(0)
+            continue
+        y0, y1 = int(rows[0]), int(rows[-1]) + 1
+        cols = np.flatnonzero(m[y0:y1].any(0))
+        x0, x1 = int(cols[0]), int(cols[-1]) + 1
+        ext.append((y0, y1, x0, x1))
+        area.append(int(np.count_nonzero(m[y0:y1, x0:x1])))
+    return np.array(ext, int).reshape(-1, 4), np.array(area, np.int64)
+
+
+def mask_iou(pred_masks: np.ndarray, gt_masks: np.ndarray,
+             pred_indices: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
+    """(N, M) IoU between (N, H, W) and (M, H, W) boolean masks, exact pixel counts.
+
+    Intersections are counted only inside the overlap of the two masks' extents, so the cost
+    follows the objects' sizes, not the image's, and the prediction stack is indexed, never
+    copied (``pred_indices`` selects and orders its rows). Equal to pycocotools' RLE IoU (a
+    test checks it) at a fraction of the time for large images.
+    """
+    pred_masks, gt_masks = np.asarray(pred_masks), np.asarray(gt_masks)
+    for name, m in (("pred_masks", pred_masks), ("gt_masks", gt_masks)):
+        if m.ndim != 3:
+            raise ShapeError(name, m.shape, ["N", "H", "W"])
+    pidx = np.arange(len(pred_masks)) if pred_indices is None else np.asarray(pred_indices, int)
+    pe, pa = mask_extents(pred_masks, pidx)
+    ge, ga = mask_extents(gt_masks)
+    inter = np.zeros((len(pidx), len(gt_masks)))
+    for a, i in enumerate(pidx):
+        if pa[a] == 0:
+            continue
+        p = pred_masks[i]
+        for j in range(len(gt_masks)):
+            y0, y1 = max(pe[a, 0], ge[j, 0]), min(pe[a, 1], ge[j, 1])
+            x0, x1 = max(pe[a, 2], ge[j, 2]), min(pe[a, 3], ge[j, 3])
+            if ga[j] and y1 > y0 and x1 > x0:
+                inter[a, j] = np.count_nonzero(p[y0:y1, x0:x1] & gt_masks[j][y0:y1, x0:x1])
+    union = pa[:, None] + ga[None, :] - inter
+    return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
 
 
 def masks_to_boxes(masks: np.ndarray) -> np.ndarray:
@@ -42,17 +92,11 @@ def masks_to_boxes(masks: np.ndarray) -> np.ndarray:
 
     This is the extent of the pixel squares, the same box pycocotools' ``toBbox`` gives in xywh.
     """
-    masks = np.asarray(masks, bool)
+    masks = np.asarray(masks)
     if masks.ndim != 3:
         raise ShapeError("masks", masks.shape, ["N", "H", "W"])
-    boxes = np.zeros((len(masks), 4))
-    for i, m in enumerate(masks):
-        rows = np.flatnonzero(m.any(1))
-        if rows.size == 0:
-            continue
-        cols = np.flatnonzero(m.any(0))
-        boxes[i] = (cols[0], rows[0], cols[-1] + 1, rows[-1] + 1)
-    return boxes
+    ext, _ = mask_extents(masks)
+    return ext[:, [2, 0, 3, 1]].astype(float)
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -26,13 +26,7 @@ import numpy as np
 
 from skysense.core.errors import ShapeError
 from skysense.metrics.ap import IOU_THRESHOLDS, APResult, ap_per_class
-from skysense.metrics.matching import (
-    box_iou,
-    encode_masks,
-    masks_to_boxes,
-    match_predictions,
-    rle_iou,
-)
+from skysense.metrics.matching import box_iou, mask_iou, masks_to_boxes, match_predictions
 
 
 class GroundTruth(Protocol):
@@ -133,12 +127,12 @@ class SegmentationEvaluator:
             raise ShapeError("gt.classes", gt_cls.shape, [len(gt_masks)])
         masks, scores, classes, boxes = self._checked_prediction(pred, tuple(size))
 
+        # Index, never copy, the prediction's mask stack (it can be hundreds of MB at 1080p).
         order = np.argsort(-scores, kind="mergesort")[: self.max_det]
-        masks, scores, classes, boxes = masks[order], scores[order], classes[order], boxes[order]
-        gt_rle = encode_masks(gt_masks)
-        pred_rle = encode_masks(masks)
+        scores, classes, boxes = scores[order], classes[order], boxes[order]
         thr = self.iou_thresholds
-        self._tp_mask.append(match_predictions(rle_iou(pred_rle, gt_rle), classes, gt_cls, thr))
+        iou = mask_iou(masks, gt_masks, order)
+        self._tp_mask.append(match_predictions(iou, classes, gt_cls, thr))
         gt_boxes = masks_to_boxes(gt_masks)
         self._tp_box.append(match_predictions(box_iou(boxes, gt_boxes), classes, gt_cls, thr))
         self._conf.append(scores)
@@ -146,8 +140,9 @@ class SegmentationEvaluator:
         self._target_cls.append(gt_cls)
 
         gt_union = gt_masks.any(0) if len(gt_masks) else np.zeros(size, bool)
-        keep = scores >= self.pixel_conf
-        pred_union = masks[keep].any(0) if keep.any() else np.zeros(size, bool)
+        pred_union = np.zeros(size, bool)
+        for i in order[scores >= self.pixel_conf]:
+            pred_union |= masks[i]
         tp = int(np.count_nonzero(gt_union & pred_union))
         n_pred, n_gt = int(np.count_nonzero(pred_union)), int(np.count_nonzero(gt_union))
         self._pixels += (tp, n_pred - tp, n_gt - tp)
