@@ -5,7 +5,7 @@
 # motion blur at high speed, noise, compression); geometric steps stay small, because the
 # horizon is roughly level in forward-looking UAV imagery (no vertical flips).
 min_area: 16.0
-epsilon_px: 1.0
+epsilon_px: 0.0    # 0 = lossless polygons (chain-compressed contours)
 transforms:
   - name: RandomBrightnessContrast
     p: 0.5

@@ -19,6 +19,8 @@ from skysense.core.errors import SkysenseError
 COMMANDS: dict[str, str] = {
     "data": "skysense.commands.data:data",
     "eval": "skysense.commands.eval:eval_cmd",
+    "export": "skysense.commands.export:export",
+    "segment": "skysense.commands.segment:segment",
 }
 
 

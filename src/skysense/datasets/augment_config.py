@@ -80,12 +80,13 @@ class AugmentConfig:
         transforms: applied in order to the image and every instance mask together.
         min_area: px²; an instance smaller than this after the transform (cropped away,
             shrunk) is dropped, and so is each smaller piece of one that was cut in two.
-        epsilon_px: Douglas–Peucker tolerance for the polygons re-traced from the masks.
+        epsilon_px: Douglas–Peucker tolerance for the polygons re-traced from the masks
+            (0: lossless chain compression, see ``mask_to_instances``).
     """
 
     transforms: tuple[TransformSpec, ...] = ()
     min_area: float = 16.0
-    epsilon_px: float = 1.0
+    epsilon_px: float = 0.0
 
     def __post_init__(self) -> None:
         if self.min_area < 0 or self.epsilon_px < 0:

@@ -54,10 +54,8 @@ def _camera_problems(cam: object, path: Path) -> tuple[list[Problem], tuple[int,
         if _is_num(cam.get(k)) and cam[k] != int(cam[k])
     ]
     dist = cam.get("dist", [0, 0, 0, 0, 0])
-    if not (
-        isinstance(dist, list) and all(_is_num(v) for v in dist) and len(dist) in (4, 5, 8, 12, 14)
-    ):
-        probs.append(Problem(path, f"camera.dist must be 4, 5, 8, 12 or 14 numbers, got {dist!r}"))
+    if not (isinstance(dist, list) and all(_is_num(v) for v in dist) and len(dist) in (4, 5, 8)):
+        probs.append(Problem(path, f"camera.dist must be 4, 5 or 8 numbers, got {dist!r}"))
     size = None
     if _is_num(cam.get("width")) and _is_num(cam.get("height")):
         size = (int(cam["width"]), int(cam["height"]))

@@ -29,7 +29,7 @@ def load_sample(
     num_classes: int | None,
     channels: int | None = None,
     min_area: float = 16.0,
-    epsilon_px: float = 1.0,
+    epsilon_px: float = 0.0,
 ) -> Sample:
     """Read one entry into a Sample (see the module docstring for where instances come from).
 
@@ -90,7 +90,7 @@ class SegmentationDataset(Sequence[Sample]):
         channels: int | None = None,
         layout: Layout | None = None,
         min_area: float = 16.0,
-        epsilon_px: float = 1.0,
+        epsilon_px: float = 0.0,
     ) -> None:
         self.entries = list(entries)
         self.names = list(names)

@@ -42,8 +42,11 @@ def mask_to_polygons(
 def polygons_to_mask(polygons: list[np.ndarray], height: int, width: int) -> np.ndarray:
     """Fill pixel-coordinate polygons (each (K, 2)) into one (H, W) bool mask."""
     mask = np.zeros((height, width), np.uint8)
-    pts = [np.round(np.asarray(p, dtype=float)).astype(np.int32).reshape(-1, 1, 2)
-           for p in polygons if len(p) >= 3]
+    pts = [
+        np.round(np.asarray(p, dtype=float)).astype(np.int32).reshape(-1, 1, 2)
+        for p in polygons
+        if len(p) >= 3
+    ]
     if pts:
         cv2.fillPoly(mask, pts, 1)
     return mask.astype(bool)
@@ -66,13 +69,17 @@ def denormalize_polygon(polygon: np.ndarray, width: int, height: int) -> np.ndar
 
 
 def mask_to_instances(
-    mask: np.ndarray, min_area: float = 16.0, epsilon_px: float = 1.0
+    mask: np.ndarray, min_area: float = 16.0, epsilon_px: float = 0.0
 ) -> tuple[np.ndarray, list[np.ndarray]]:
     """Split a binary cloud mask into instances: its 8-connected components.
 
     Each component of at least ``min_area`` pixels is one instance; its mask is exactly the
-    component's pixels (holes kept) and its polygon the traced outer contour, simplified by
-    Douglas–Peucker with ``epsilon_px``. Smaller components are dropped (speckle).
+    component's pixels (holes kept) and its polygon the traced outer contour. With
+    ``epsilon_px == 0`` the contour is only chain-compressed (straight pixel runs merged,
+    OpenCV's CHAIN_APPROX_SIMPLE), which is lossless: filling the polygon gives the
+    component back exactly (holes aside). ``epsilon_px > 0`` simplifies further with
+    Douglas–Peucker, which cuts corners: at 1 px, 800x600 clouds keep IoU ~0.99 but
+    100-pixel blobs drop to ~0.95. Smaller components than ``min_area`` are dropped.
 
     Returns:
         ``(masks, polygons)``: (N, H, W) bool and N (K, 2) float pixel polygons.
@@ -84,8 +91,8 @@ def mask_to_instances(
         x, y, w, h, area = (int(v) for v in stats[k])
         if area < min_area:
             continue
-        crop = (labels[y:y + h, x:x + w] == k).astype(np.uint8)
-        contours, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        crop = (labels[y : y + h, x : x + w] == k).astype(np.uint8)
+        contours, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         c = max(contours, key=cv2.contourArea)
         if epsilon_px > 0:
             c = cv2.approxPolyDP(c, epsilon_px, True)

@@ -1,0 +1,50 @@
+"""``skysense export``: a training checkpoint -> ONNX, with the parity check."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command("export")
+@click.option("--weights", required=True, type=click.Path(dir_okay=False),
+              help="skysense checkpoint (.pt), e.g. runs/train/best.pt.")
+@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
+              help="ONNX file to write (replaced only when the parity check passes).")
+@click.option("--imgsz", type=int, default=None,
+              help="Square input size, a multiple of 32 (default: the training size).")
+@click.option("--opset", type=int, default=17, show_default=True, help="ONNX opset.")
+@click.option("--dynamic", is_flag=True, help="Dynamic batch, height and width.")
+@click.option("--simplify", is_flag=True, help="Simplify the graph with onnxslim.")
+@click.option("--batch", type=int, default=1, show_default=True, help="Static batch size.")
+@click.option("--parity-image", "parity_images", multiple=True, type=click.Path(dir_okay=False),
+              help="Image for the parity check (repeatable; default: the training data's "
+                   "val images, else toy images).")
+@click.option("--tolerance", type=float, default=1e-3, show_default=True,
+              help="Absolute part of the parity bound (plus 1e-4 x the largest value).")
+def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: bool,
+           simplify: bool, batch: int, parity_images: tuple[str, ...], tolerance: float) -> None:
+    """Export a checkpoint to ONNX (YOLOv8-seg layout) and check it against PyTorch.
+
+    The ONNX file has input ``images`` and outputs ``output0`` / ``output1`` as Ultralytics
+    names them, and metadata props as Ultralytics writes them plus skysense's (channels,
+    training config, metrics), so ``skysense segment``, ``skysense eval`` and Ultralytics tools
+    read it. The export fails (exit 1, the old file kept) if onnxruntime and PyTorch differ by
+    more than --tolerance.
+
+    \b
+    Examples:
+      skysense export --weights runs/train/best.pt --out cloud-n.onnx
+      skysense export --weights best.pt --out cloud.onnx --imgsz 640 --dynamic --simplify
+    """
+    from skysense.export.onnx_export import export_onnx
+
+    res = export_onnx(weights, out_path, imgsz=imgsz, opset=opset, dynamic=dynamic,
+                      simplify=simplify, batch=batch,
+                      real_images=[Path(p) for p in parity_images] or None, tolerance=tolerance)
+    for line in res.parity.lines():
+        click.echo(line)
+    h, w = res.imgsz
+    click.echo(f"wrote {res.path} ({h}x{w}, opset {opset}{', dynamic' if dynamic else ''}): "
+               "parity passed")

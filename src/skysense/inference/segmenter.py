@@ -1,0 +1,318 @@
+"""The ONNX segmenter: any YOLOv8-seg ONNX file (ours or Ultralytics') -> instances, cloud mask.
+
+The model describes itself through its metadata props (names, imgsz, channels, end2end; see
+``skysense.formats.model``); what the metadata leaves open is read from the graph's input and
+output shapes. The same code path serves raw heads (N, 4 + nc + 32, A), decoded here with numpy
+NMS, and end-to-end heads (N, K, 6 + 32). torch is never imported.
+
+Errors (all ``skysense.core.errors.SkysenseError``, one line each):
+    ModelFormatError: the file is missing, not ONNX, truncated, not a segmentation model, or its
+        outputs do not have the YOLOv8-seg shapes.
+    DataError: an image cannot be read or is not 8-bit.
+    ShapeError: an image array has neither 2 dimensions nor 3 with 1, 3 or 4 channels.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from skysense.core.errors import DataError, ModelFormatError, ShapeError
+from skysense.formats.model import (
+    INPUT_NAME,
+    NUM_MASKS,
+    OUTPUT_DETECTIONS,
+    OUTPUT_PROTOS,
+    Letterbox,
+    ModelMetadata,
+    letterbox,
+    parse_metadata,
+    scale_boxes,
+)
+from skysense.inference.decode import Detections, assemble_masks, decode_end2end, decode_raw
+from skysense.inference.result import Segmentation
+
+log = logging.getLogger(__name__)
+
+ImageLike = np.ndarray | str | os.PathLike
+
+_DEFAULT_IMGSZ = 640
+
+
+def load_image(path: str | os.PathLike) -> np.ndarray:
+    """Read an 8-bit image as OpenCV does (BGR, or 2-D for grayscale).
+
+    Raises:
+        DataError: the file is missing, not an image, or not 8-bit.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DataError("image file not found", p)
+    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataError("cannot read image (not an image file, or truncated)", p)
+    if img.dtype != np.uint8:
+        raise DataError(f"expected an 8-bit image, got {img.dtype}", p)
+    return img
+
+
+def _static(dim: object) -> int | None:
+    return dim if isinstance(dim, int) and dim > 0 else None
+
+
+class Segmenter:
+    """Segment images with a YOLOv8-seg ONNX model on onnxruntime.
+
+    Args:
+        model_path: the ``.onnx`` file.
+        conf: keep instances scoring above this.
+        iou: NMS IoU threshold (raw heads only; end-to-end heads are final).
+        max_det: at most this many instances per image.
+        threads: onnxruntime intra-op threads (None: onnxruntime's default, all cores).
+        agnostic: one NMS over all classes instead of one per class.
+        multi_label: one candidate per (anchor, class) above ``conf``, as Ultralytics validates.
+        classes: keep only these class ids (None: all).
+        imgsz: network input (height, width) or one int, for graphs with dynamic height/width;
+            default: the metadata's ``imgsz``, else 640. Ignored for static graphs.
+        providers: onnxruntime execution providers (default CPU).
+
+    Raises:
+        ModelFormatError: see the module docstring.
+
+    Example:
+        >>> seg = Segmenter("model.onnx", conf=0.25)            # doctest: +SKIP
+        >>> out = seg(cv2.imread("frame.png"))                  # doctest: +SKIP
+        >>> out.cloud_mask.shape == out.masks.shape[1:]         # doctest: +SKIP
+    """
+
+    def __init__(self, model_path: str | os.PathLike, conf: float = 0.25, iou: float = 0.7,
+                 max_det: int = 300, threads: int | None = None, agnostic: bool = False,
+                 multi_label: bool = False, classes: Sequence[int] | None = None,
+                 imgsz: int | tuple[int, int] | None = None,
+                 providers: Sequence[str] | None = None) -> None:
+        self.path = Path(model_path)
+        self.conf, self.iou, self.max_det = float(conf), float(iou), int(max_det)
+        self.agnostic, self.multi_label = bool(agnostic), bool(multi_label)
+        self.classes = None if classes is None else tuple(int(c) for c in classes)
+        self._session = self._open(threads, providers)
+        self.metadata: ModelMetadata = parse_metadata(
+            self._session.get_modelmeta().custom_metadata_map)
+        self._inspect(imgsz)
+        self._told: set[str] = set()
+
+    # ------------------------------------------------------------------------------------------
+    # loading
+
+    def _open(self, threads: int | None, providers: Sequence[str] | None):
+        import onnxruntime as ort
+
+        if not self.path.is_file():
+            raise ModelFormatError("model file not found", self.path)
+        if self.path.stat().st_size == 0:
+            raise ModelFormatError("empty file, not an ONNX model", self.path)
+        opts = ort.SessionOptions()
+        opts.log_severity_level = 3
+        opts.inter_op_num_threads = 1
+        if threads:
+            opts.intra_op_num_threads = int(threads)
+        try:
+            return ort.InferenceSession(str(self.path), sess_options=opts,
+                                        providers=list(providers or ["CPUExecutionProvider"]))
+        except Exception as exc:  # onnxruntime raises pybind types (InvalidProtobuf, Fail, ...)
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ModelFormatError(
+                f"not a loadable ONNX model (truncated or not ONNX?): {first[:200]}", self.path
+            ) from None
+
+    def _inspect(self, imgsz: int | tuple[int, int] | None) -> None:
+        """Find the input and the two outputs, and check they have YOLOv8-seg's shapes."""
+        md = self.metadata
+        if md.task is not None and md.task != "segment":
+            raise ModelFormatError(f"task is {md.task!r}, a segmentation model is needed",
+                                   self.path)
+        inputs = self._session.get_inputs()
+        if len(inputs) != 1 or len(inputs[0].shape) != 4:
+            shapes = [tuple(i.shape) for i in inputs]
+            raise ModelFormatError(
+                f"expected one (N, C, H, W) input named {INPUT_NAME!r}, got {shapes}", self.path)
+        inp = inputs[0]
+        self._input_name = inp.name
+        self._input_dtype = np.float16 if inp.type == "tensor(float16)" else np.float32
+        if inp.type not in ("tensor(float)", "tensor(float16)"):
+            raise ModelFormatError(f"input {inp.name!r} is {inp.type}, expected float", self.path)
+        n, c, h, w = (_static(d) for d in inp.shape)
+        self.batch = n  # None = dynamic batch
+        self.channels = c or md.channels or 3
+        if self.channels not in (1, 3):
+            raise ModelFormatError(f"input has {self.channels} channels, expected 1 or 3",
+                                   self.path)
+        if h and w:
+            self.input_shape = (h, w)
+        else:
+            size = imgsz if imgsz is not None else md.imgsz or _DEFAULT_IMGSZ
+            self.input_shape = ((size, size) if isinstance(size, int)
+                                else (int(size[0]), int(size[1])))
+
+        outs = self._session.get_outputs()
+        det = self._pick(outs, OUTPUT_DETECTIONS, 3)
+        pro = self._pick(outs, OUTPUT_PROTOS, 4)
+        if det is None or pro is None:
+            shapes = {o.name: tuple(o.shape) for o in outs}
+            raise ModelFormatError(
+                f"outputs {shapes} are not YOLOv8-seg's: expected {OUTPUT_DETECTIONS} "
+                f"(N, 4+nc+32, A) or (N, K, 6+32) and {OUTPUT_PROTOS} (N, 32, H/4, W/4)", self.path)
+        self._det_name, self._proto_name = det.name, pro.name
+        self.num_masks = _static(pro.shape[1]) or NUM_MASKS
+        self.names = dict(md.names)
+        c0 = _static(det.shape[1])
+        self.end2end = md.end2end
+        if self.end2end is None and _static(det.shape[2]) == 6 + self.num_masks:
+            self.end2end = not (self.names and c0 == 4 + len(self.names) + self.num_masks)
+        if not self.end2end and c0 is not None:
+            nc = c0 - 4 - self.num_masks
+            if nc < 1 or (self.names and nc != len(self.names)):
+                raise ModelFormatError(
+                    f"{det.name} has {c0} channels: not 4 + nc + {self.num_masks} for "
+                    f"{len(self.names) or 'any'} classes (a YOLOv8-seg raw head)", self.path)
+            if not self.names:
+                self.names = {i: str(i) for i in range(nc)}
+        self.end2end = bool(self.end2end)
+
+    @staticmethod
+    def _pick(outs, name: str, rank: int):
+        named = [o for o in outs if o.name == name and len(o.shape) == rank]
+        if named:
+            return named[0]
+        ranked = [o for o in outs if len(o.shape) == rank]
+        return ranked[0] if len(ranked) == 1 else None
+
+    @property
+    def nc(self) -> int:
+        """Number of classes (from the metadata names, else from the output shape)."""
+        return len(self.names)
+
+    # ------------------------------------------------------------------------------------------
+    # running
+
+    def __call__(self, image: ImageLike | Sequence[ImageLike]) -> Segmentation | list[Segmentation]:
+        """Segment one image (HxW or HxWxC uint8 BGR, or a path), or a list of them."""
+        if isinstance(image, list | tuple):
+            return self.predict_batch(image)
+        return self.predict_batch([image])[0]
+
+    def predict(self, image: ImageLike) -> Segmentation:
+        """Segment one image; see :meth:`__call__`."""
+        return self.predict_batch([image])[0]
+
+    def predict_batch(self, images: Sequence[ImageLike]) -> list[Segmentation]:
+        """Segment several images in batches (static-batch graphs get zero-padded batches).
+
+        Timing per result: its own ``preprocess`` and ``postprocess``; ``inference`` is the
+        batch's run time divided by the images in it.
+        """
+        results: list[Segmentation] = []
+        step = self.batch or max(1, len(images))
+        for s in range(0, len(images), step):
+            results.extend(self._run_chunk(list(images[s:s + step])))
+        return results
+
+    def _run_chunk(self, images: list[ImageLike]) -> list[Segmentation]:
+        tensors, boxes, pre_ms = [], [], []
+        for im in images:
+            ti = time.perf_counter()
+            x, lb = self.preprocess(im)
+            tensors.append(x)
+            boxes.append(lb)
+            pre_ms.append((time.perf_counter() - ti) * 1e3)
+        batch = np.stack(tensors)
+        if self.batch and len(batch) < self.batch:
+            batch = np.concatenate([batch, np.zeros((self.batch - len(batch), *batch.shape[1:]),
+                                                    batch.dtype)])
+        t1 = time.perf_counter()
+        det_out, proto_out = self._session.run([self._det_name, self._proto_name],
+                                               {self._input_name: batch})
+        infer_ms = (time.perf_counter() - t1) * 1e3 / len(images)
+        det_out = np.asarray(det_out, dtype=np.float32)
+        proto_out = np.asarray(proto_out, dtype=np.float32)
+        self._check_outputs(det_out, proto_out)
+        out = []
+        for i, lb in enumerate(boxes):
+            tp = time.perf_counter()
+            seg = self.postprocess(det_out[i], proto_out[i], lb)
+            seg.timing_ms = {"preprocess": pre_ms[i], "inference": infer_ms,
+                             "postprocess": (time.perf_counter() - tp) * 1e3}
+            seg.timing_ms["total"] = sum(seg.timing_ms.values())
+            out.append(seg)
+        return out
+
+    def _check_outputs(self, det: np.ndarray, protos: np.ndarray) -> None:
+        nm = self.num_masks
+        h, w = self.input_shape
+        ok_protos = protos.ndim == 4 and protos.shape[1] == nm
+        if self.end2end:
+            ok_det = det.ndim == 3 and det.shape[2] == 6 + nm
+        else:
+            ok_det = det.ndim == 3 and det.shape[1] == 4 + self.nc + nm
+        if not (ok_det and ok_protos):
+            raise ModelFormatError(
+                f"model returned {OUTPUT_DETECTIONS} {det.shape} and {OUTPUT_PROTOS} "
+                f"{protos.shape} for a {h}x{w} input: not YOLOv8-seg's layout", self.path)
+
+    def _as_image(self, image: ImageLike) -> np.ndarray:
+        if isinstance(image, str | os.PathLike):
+            image = load_image(image)
+        if not isinstance(image, np.ndarray):
+            raise DataError(f"expected an image array or path, got {type(image).__name__}")
+        if image.dtype != np.uint8:
+            raise DataError(f"expected a uint8 image, got {image.dtype}")
+        if image.ndim == 3 and image.shape[2] == 1:
+            image = image[..., 0]
+        if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] in (3, 4))):
+            raise ShapeError("image", image.shape, ["H", "W", "C in 1, 3, 4"])
+        if image.ndim == 3 and image.shape[2] == 4:
+            image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+        if image.ndim == 2 and self.channels == 3:
+            self._tell_once("gray2bgr", "%s expects 3-channel images; converting a grayscale image "
+                            "to BGR by repeating it", self.path.name)
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+        elif image.ndim == 3 and self.channels == 1:
+            self._tell_once("bgr2gray", "%s expects 1-channel images; converting a colour image "
+                            "to grayscale", self.path.name)
+            image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        return image
+
+    def _tell_once(self, key: str, msg: str, *args: object) -> None:
+        if key not in self._told:
+            self._told.add(key)
+            log.warning(msg, *args)
+
+    def preprocess(self, image: ImageLike) -> tuple[np.ndarray, Letterbox]:
+        """One image -> the (C, H, W) network input (RGB or gray, /255) and its letterbox."""
+        img = self._as_image(image)
+        boxed, lb = letterbox(img, self.input_shape)
+        if self.channels == 3:
+            boxed = boxed[..., ::-1]  # BGR -> RGB
+        x = np.ascontiguousarray(boxed.transpose(2, 0, 1)).astype(np.float32) / np.float32(255)
+        return x.astype(self._input_dtype, copy=False), lb
+
+    def decode(self, det: np.ndarray) -> Detections:
+        """One image's output0 rows -> detections in network-input pixels."""
+        if self.end2end:
+            return decode_end2end(det, self.conf, self.max_det, self.classes)
+        return decode_raw(det, self.nc, self.conf, self.iou, self.max_det, self.agnostic,
+                          self.multi_label, self.classes)
+
+    def postprocess(self, det: np.ndarray, protos: np.ndarray, lb: Letterbox) -> Segmentation:
+        """One image's outputs -> instances in original-image pixels (empty masks dropped)."""
+        d = self.decode(det)
+        boxes = scale_boxes(d.boxes, lb)
+        masks = assemble_masks(protos, d.coeffs, boxes, lb)
+        keep = masks.any(axis=(1, 2))
+        return Segmentation(boxes[keep], d.scores[keep].astype(np.float32),
+                            d.classes[keep].astype(np.int64), masks[keep])
