@@ -105,3 +105,39 @@ def test_classical_eval_never_imports_torch(toy) -> None:
             "sys.exit(10 if 'torch' in sys.modules else rc)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-500:]
+
+
+def test_eval_onnx_model_end_to_end(tmp_path) -> None:
+    """An ONNX file whose head always outputs one box (centre 32, 24, size 40 x 30 in its 64 x 64
+    input) with a mask filling it. On 160 x 120 images the letterbox scales by 0.4 and pads 8 px
+    at the top, so the box maps to x 30..130, y 2.5..77.5 of the image. A dataset whose only
+    cloud is that rectangle must then score mAP50 0.995 (one exact TP per image) through
+    ``eval --model FILE.onnx``."""
+    pytest.importorskip("onnx")
+    fixed = pytest.importorskip("skysense.export.fixed_model")
+    pytest.importorskip("skysense.inference.segmenter")
+    from skysense.datasets.writers import write_dataset_yaml, write_sample
+
+    o0 = np.zeros((37, 84), np.float32)
+    o0[:4, 0] = (32, 24, 40, 30)
+    o0[4, 0] = 0.9  # class score of anchor 0; every other anchor scores 0
+    o0[5, 0] = 1.0  # mask coefficient 0 ...
+    o1 = np.zeros((32, 16, 16), np.float32)
+    o1[0] = 1.0  # ... times prototype 0 = logit 1 everywhere: the mask is the box
+    model = fixed.write_fixed_output_model(
+        tmp_path / "fixed.onnx", o0, o1, input_shape=(1, 3, 64, 64),
+        metadata={"names": {0: "cloud"}, "imgsz": [64, 64], "stride": 32, "task": "segment"})
+    root = tmp_path / "rect"
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        image = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+        mask = np.zeros((120, 160), bool)
+        mask[3:78, 30:130] = True
+        poly = np.array([[30, 3], [129, 3], [129, 77], [30, 77]], float)
+        write_sample(root / "val", f"r{i}", image, [0], [poly], mask)
+    write_dataset_yaml(root, ["cloud"])
+    out = tmp_path / "onnx.json"
+    assert main(["eval", "--model", str(model), "--data", str(root), "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["images"] == 3 and res["predictions"] == 3
+    assert res["mAP50"] == pytest.approx(0.995) and res["pixel_iou"] > 0.95
