@@ -11,6 +11,9 @@ Differences from Ultralytics' validator, on purpose:
 * Masks are compared at the image's own resolution (what the runtime returns), not at the
   network's prototype resolution (input / 4) in letterbox space, so the figures do not depend
   on the model's input size and the same numbers come out for any segmenter.
+* Ground-truth boxes for the box metrics are the extents of the ground-truth masks (what
+  pycocotools' ``toBbox`` gives); Ultralytics takes them from the label polygons, which can
+  differ by up to a pixel.
 * Pixel metrics (not in Ultralytics; the paper's text defines precision and recall on pixels)
   pool TP / FP / FN of the union cloud mask over the dataset, with the instances whose score
   reaches ``pixel_conf`` (0.25, the predict default), because the union of every detection at
