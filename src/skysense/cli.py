@@ -21,6 +21,7 @@ COMMANDS: dict[str, str] = {
     "eval": "skysense.commands.eval:eval_cmd",
     "export": "skysense.commands.export:export",
     "segment": "skysense.commands.segment:segment",
+    "sim": "skysense.commands.sim:sim",
 }
 
 

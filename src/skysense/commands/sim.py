@@ -1,0 +1,143 @@
+"""``skysense sim``: render still datasets and labelled cloud-approach clips."""
+
+from __future__ import annotations
+
+import click
+
+from skysense.commands._common import SIZE, progress
+
+
+@click.group("sim")
+def sim() -> None:
+    """Render synthetic cloud data: still datasets and labelled clips.
+
+    \b
+    Examples:
+      skysense sim dataset --out synth --n 200 --size 640x480 --seed 1
+      skysense sim clip --scenario paper-approach --speed-kt 250 --out clip250
+    """
+
+
+@sim.command("dataset")
+@click.option(
+    "--out", required=True, type=click.Path(file_okay=False), help="Dataset root to write."
+)
+@click.option("--n", "n", default=100, show_default=True, type=int, help="Number of images.")
+@click.option(
+    "--size", default="800x600", show_default=True, type=SIZE, help="Image size WIDTHxHEIGHT."
+)
+@click.option(
+    "--seed", default=0, show_default=True, type=int, help="Seed; equal seeds give identical files."
+)
+@click.option(
+    "--val-frac", default=0.3, show_default=True, type=float, help="Share of images in val/."
+)
+@click.option(
+    "--channels",
+    default=3,
+    show_default=True,
+    type=click.IntRange(1, 3),
+    help="3 for colour (BGR PNG), 1 for grayscale (infrared-like).",
+)
+@click.option(
+    "--workers", default=None, type=click.IntRange(1), help="Processes [default: all cores]."
+)
+def dataset_cmd(
+    out: str,
+    n: int,
+    size: tuple[int, int],
+    seed: int,
+    val_frac: float,
+    channels: int,
+    workers: int | None,
+) -> None:
+    """Render random airborne stills with exact masks, in the MLAD-C layout.
+
+    Writes OUT/{train,val}/{images,labels,masks} and OUT/dataset.yaml: YOLO segmentation
+    polygons (normalised) traced from each cloud's instance mask, and 0/255 masks of the
+    same clouds. The folder is written aside and moved into place when complete; an
+    earlier dataset at OUT is replaced.
+
+    \b
+    Examples:
+      skysense sim dataset --out synth --n 40 --size 640x480 --seed 1
+      skysense sim dataset --out synth-ir --n 200 --channels 1 --seed 2
+    """
+    from skysense.sim import render_dataset
+
+    summary = render_dataset(
+        out,
+        n,
+        size=size,
+        seed=seed,
+        val_frac=val_frac,
+        channels=channels,
+        workers=workers,
+        progress=_bar("images"),
+    )
+    click.echo(
+        f"wrote {summary.train} train + {summary.val} val images, {summary.instances} cloud "
+        f"polygons to {summary.root}"
+    )
+
+
+@sim.command("clip")
+@click.option(
+    "--out", required=True, type=click.Path(file_okay=False), help="Clip folder to write."
+)
+@click.option(
+    "--scenario",
+    default="paper-approach",
+    show_default=True,
+    help="Scenario name (configs/scenarios/NAME.yaml) or a YAML path.",
+)
+@click.option(
+    "--speed-kt", type=float, default=None, help="Ground speed in knots [default: the scenario's]."
+)
+@click.option("--fps", type=float, default=None, help="Frame rate [default: the scenario's].")
+@click.option(
+    "--size", type=SIZE, default=None, help="Image size WIDTHxHEIGHT [default: the scenario's]."
+)
+@click.option("--max-frames", type=int, default=None, help="Stop after this many frames.")
+@click.option("--seed", type=int, default=None, help="World seed [default: the scenario's].")
+@click.option(
+    "--workers", default=None, type=click.IntRange(1), help="Processes [default: all cores]."
+)
+def clip_cmd(
+    out: str,
+    scenario: str,
+    speed_kt: float | None,
+    fps: float | None,
+    size: tuple[int, int] | None,
+    max_frames: int | None,
+    seed: int | None,
+    workers: int | None,
+) -> None:
+    """Render a cloud-approach clip with poses, masks and ground-truth volumes.
+
+    Writes OUT/clip.yaml, frames/, masks/, meta.csv and truth.yaml (DESIGN.md "Clips").
+    The scenario is checked before anything is rendered.
+
+    \b
+    Examples:
+      skysense sim clip --scenario paper-approach --speed-kt 250 --out clip250
+      skysense sim clip --scenario paper-approach --speed-kt 70 --max-frames 600 --out clip70
+      skysense sim clip --scenario my-scenario.yaml --size 400x300 --out small
+    """
+    from skysense.sim import load_scenario, render_clip
+
+    s = load_scenario(
+        scenario, speed_kt=speed_kt, fps=fps, size=size, max_frames=max_frames, seed=seed
+    )
+    summary = render_clip(s, out, workers=workers, progress=_bar("frames"))
+    click.echo(
+        f"wrote {summary.frames} frames ({summary.duration_s:.1f} s at {s.speed_kt:g} kt) to "
+        f"{summary.root}"
+    )
+
+
+def _bar(unit: str):
+    def wrap(it, total, desc):
+        return progress(it, total=total, desc=desc, unit=unit)
+
+    return wrap

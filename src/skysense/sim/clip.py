@@ -1,0 +1,175 @@
+"""Rendering a scenario into a clip folder (DESIGN.md "Clips").
+
+The clip holds exactly the format's files: clip.yaml, frames/, masks/ (0/255 cloud masks),
+meta.csv and truth.yaml. The images are rendered with the true pose; meta.csv holds the pose
+as an INS would report it, with the scenario's INS noise and time offset applied. clip.yaml's
+extra keys: ``wind_ned`` (m/s; truth.yaml is at t = 0, a box at time t is shifted by
+``wind_ned * t``) and ``sim`` (scenario name, seed, speed, frame count, knobs) for provenance.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from skysense.core.config import to_plain
+from skysense.datasets.writers import write_image
+from skysense.formats.clip import (
+    ClipInfo,
+    TruthCloud,
+    meta_csv_text,
+    write_clip_header,
+    write_text_atomic,
+)
+from skysense.geometry import GeoOrigin, ned_to_geodetic
+from skysense.sim.blobtrace import screen_boxes
+from skysense.sim.clouds import blob_half_extents
+from skysense.sim.parallel import Progress, move_into_place, parallel_map, staging_dir
+from skysense.sim.render import render
+from skysense.sim.sampling import scenario_world
+from skysense.sim.scenario import Scenario, scenario_frame_times
+from skysense.sim.world import World
+
+
+@dataclass(frozen=True)
+class ClipSummary:
+    """What was written: the folder, the frame count and the per-frame cloud pixel counts."""
+
+    root: Path
+    frames: int
+    duration_s: float
+    cloud_pixels: tuple[int, ...]
+
+
+def any_cloud_in_view(world: World, scenario: Scenario, t: float) -> bool:
+    """Whether any blob's projected bounding box overlaps the image at time t."""
+    if len(world.blobs) == 0:
+        return False
+    centers, axes = world.blob_state(t)
+    boxes = screen_boxes(
+        scenario.camera(), scenario.pose(t), centers, blob_half_extents(axes, world.blobs.yaw)
+    )
+    return bool(np.any((boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])))
+
+
+def meta_rows(s: Scenario, times: np.ndarray) -> list[dict[str, float]]:
+    """meta.csv rows: the pose at ``t + time_offset_s`` with INS noise, as geodetic + angles."""
+    rng = np.random.default_rng([s.seed, 11])
+    origin = GeoOrigin(s.origin.lat, s.origin.lon, s.origin.alt)
+    rows = []
+    for i, t in enumerate(times):
+        pos = s.position(t + s.time_offset_s)
+        ang = np.array([0.0, s.pitch_deg, s.heading_deg])
+        if s.ins_noise.position_m > 0:
+            pos = pos + rng.normal(0.0, s.ins_noise.position_m, 3)
+        if s.ins_noise.attitude_deg > 0:
+            ang = ang + rng.normal(0.0, s.ins_noise.attitude_deg, 3)
+        lat, lon, alt = ned_to_geodetic(pos, origin)
+        rows.append(
+            {
+                "frame": i,
+                "t": float(t),
+                "lat": float(lat),
+                "lon": float(lon),
+                "alt": float(alt),
+                "roll": float(ang[0]),
+                "pitch": float(ang[1]),
+                "yaw": float(ang[2] % 360.0),
+                "pan": 0.0,
+                "tilt": float(s.gimbal_tilt_deg),
+                "gimbal_roll": 0.0,
+            }
+        )
+    return rows
+
+
+# --- worker side: each process builds the world once from the scenario ------------------
+_STATE: dict = {}
+
+
+def _init_worker(s: Scenario, tmp: str) -> None:
+    _STATE.update(scenario=s, world=scenario_world(s), camera=s.camera(), tmp=Path(tmp))
+
+
+def _render_frame(job: tuple[int, float]) -> int:
+    i, t = job
+    s: Scenario = _STATE["scenario"]
+    r = render(_STATE["world"], _STATE["camera"], s.pose(t), t, channels=s.channels)
+    tmp: Path = _STATE["tmp"]
+    write_image(tmp / "frames" / f"{i:06d}.{s.image_format}", r.image)
+    write_image(tmp / "masks" / f"{i:06d}.png", r.mask.astype(np.uint8) * 255)
+    return int(r.mask.sum())
+
+
+def render_clip(
+    scenario: Scenario,
+    out: str | Path,
+    workers: int | None = None,
+    progress: Progress | None = None,
+) -> ClipSummary:
+    """Render ``scenario`` into the clip folder ``out`` (written aside, then moved into place).
+
+    Args:
+        scenario: a validated scenario (``load_scenario``).
+        out: the clip folder; an earlier clip there is replaced, other content is refused.
+        workers: processes to render with (None: all cores; 1: this process).
+        progress: optional progress wrapper ``(iterable, total, desc) -> iterable``.
+    """
+    out = Path(out)
+    world = scenario_world(scenario)
+    times = scenario_frame_times(scenario, lambda t: any_cloud_in_view(world, scenario, t))
+    tmp = staging_dir(out, "clip.yaml")
+    try:
+        (tmp / "frames").mkdir()
+        (tmp / "masks").mkdir()
+        jobs = list(enumerate(times.tolist()))
+        counts = tuple(
+            parallel_map(
+                _render_frame,
+                jobs,
+                workers,
+                _init_worker,
+                (scenario, str(tmp)),
+                progress,
+                "render clip",
+            )
+        )
+        cam = scenario.camera()
+        extra = {
+            "wind_ned": [float(v) for v in scenario.wind_ned_ms],
+            "sim": {
+                "scenario": scenario.name,
+                "seed": scenario.seed,
+                "speed_kt": scenario.speed_kt,
+                "frames": len(times),
+                "time_offset_s": scenario.time_offset_s,
+                "ins_noise": to_plain(scenario.ins_noise),
+                "evolution": scenario.evolution,
+                "truth_time_s": 0.0,
+            },
+        }
+        info = ClipInfo(
+            fps=scenario.fps,
+            camera=cam,
+            origin=GeoOrigin(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt),
+            extra=extra,
+        )
+        truth = [
+            TruthCloud(
+                o.name,
+                tuple(float(v) for v in (np.add(o.box_lo, o.box_hi) / 2)),
+                tuple(float(v) for v in np.subtract(o.box_hi, o.box_lo)),
+            )
+            for o in world.objects
+        ]
+        write_clip_header(tmp, info, truth)
+        write_text_atomic(tmp / "meta.csv", meta_csv_text(meta_rows(scenario, times)))
+        move_into_place(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    duration = float(times[-1]) if len(times) else 0.0
+    return ClipSummary(out, len(times), duration, counts)

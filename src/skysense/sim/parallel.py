@@ -1,0 +1,88 @@
+"""Rendering on all cores, and writing outputs aside before moving them into place."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import shutil
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from skysense.core.errors import DataError
+
+#: a progress wrapper: (iterable, total, description) -> iterable
+Progress = Callable[[Iterable[Any], int, str], Iterable[Any]]
+
+
+def default_workers() -> int:
+    """All the cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def parallel_map(
+    fn: Callable[[Any], Any],
+    items: Sequence[Any],
+    workers: int | None,
+    initializer: Callable[..., None] | None = None,
+    initargs: tuple = (),
+    progress: Progress | None = None,
+    desc: str = "",
+) -> Iterator[Any]:
+    """``map(fn, items)`` in order, in ``workers`` processes (1: in this process).
+
+    Workers are started with "spawn" so they never inherit a progress bar's thread or other
+    state; results come back in the order of ``items``, so outputs never depend on timing.
+    """
+    n = default_workers() if workers is None else max(1, int(workers))
+    n = min(n, max(1, len(items)))
+    if n == 1:
+        if initializer is not None:
+            initializer(*initargs)
+        it: Iterable[Any] = map(fn, items)
+        yield from (progress(it, len(items), desc) if progress else it)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(n, mp_context=ctx, initializer=initializer, initargs=initargs) as pool:
+        it = pool.map(fn, items, chunksize=1)
+        yield from (progress(it, len(items), desc) if progress else it)
+
+
+def staging_dir(out: Path, marker: str) -> Path:
+    """A fresh folder next to ``out`` to write into; checks that ``out`` may be replaced.
+
+    ``out`` may be missing, an empty folder, or an earlier output of the same kind (it holds
+    ``marker``, e.g. ``clip.yaml``); anything else is refused so no one's files are lost.
+    """
+    out = Path(out)
+    if out.exists():
+        if not out.is_dir():
+            raise DataError("exists and is not a folder; choose another --out", out)
+        if any(out.iterdir()) and not (out / marker).is_file():
+            raise DataError(
+                f"exists and is not an earlier output (no {marker}); choose another --out", out
+            )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    return tmp
+
+
+def move_into_place(tmp: Path, out: Path) -> None:
+    """Replace ``out`` by the finished ``tmp`` (the old output is removed only afterwards)."""
+    out = Path(out)
+    old = None
+    if out.exists():
+        old = out.parent / f".{out.name}.old-{os.getpid()}"
+        if old.exists():
+            shutil.rmtree(old)
+        os.replace(out, old)
+    os.replace(tmp, out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

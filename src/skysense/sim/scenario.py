@@ -1,0 +1,278 @@
+"""Clip scenarios: the YAML schema, its validation, the flight path and the scenario's world.
+
+A scenario flies the camera in a straight line at constant speed and altitude from the NED
+origin (``origin`` is the start position) along ``heading_deg``. Clouds are placed relative to
+a reference point ``start_distance_m`` ahead of the start: ``offset_m`` = (ahead, right, up)
+of each truth box's centre from that point. The clip ends at ``end_distance_m`` (along-track
+distance still to go to the reference point) or, when that is null, at the first frame in
+which no blob of any cloud is in the field of view.
+
+Wind: clouds drift with ``wind_ned_ms``; truth.yaml holds the boxes at t = 0 and clip.yaml
+carries ``wind_ned`` (m/s), so the truth at time t is each box shifted by ``wind_ned * t``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from skysense.core.config import load_config, parse_config
+from skysense.core.errors import ConfigError
+from skysense.geometry import KNOT_MS, Camera, Pose, rot_z
+
+#: where scenarios named on the command line are looked up (repository root)
+SCENARIO_DIR = Path(__file__).resolve().parents[3] / "configs" / "scenarios"
+
+
+@dataclass(frozen=True)
+class CloudSpec:
+    """One cloud of a scenario and its ground-truth box.
+
+    Attributes:
+        name: the name in truth.yaml.
+        size_m: the truth box's north, east and down extents, metres.
+        offset_m: the box centre's (ahead, right, up) offset from the reference point, metres.
+        kind: only ``cumulus`` so far.
+        density: extinction inside the cloud's blobs, 1/m.
+    """
+
+    name: str
+    size_m: tuple[float, float, float]
+    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    kind: Literal["cumulus"] = "cumulus"
+    density: float = 0.03
+
+
+@dataclass(frozen=True)
+class Origin:
+    """The start position, also the origin of the clip's NED frame (WGS84)."""
+
+    lat: float = 47.95
+    lon: float = 11.60
+    alt: float = 1500.0
+
+
+@dataclass(frozen=True)
+class InsNoise:
+    """White Gaussian noise added to the written metadata (the images use the true pose)."""
+
+    position_m: float = 0.0
+    attitude_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A cloud-approach clip. Every knob beyond the paper's setting is off by default."""
+
+    name: str = "scenario"
+    description: str = ""
+    fps: float = 10.0
+    speed_kt: float = 70.0
+    size: tuple[int, int] = (800, 600)
+    fov_deg: tuple[float, float] = (60.0, 45.0)
+    distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    origin: Origin = field(default_factory=Origin)
+    ground_alt_m: float = 500.0
+    heading_deg: float = 0.0
+    pitch_deg: float = 0.0
+    gimbal_tilt_deg: float = 0.0
+    start_distance_m: float = 15000.0
+    end_distance_m: float | None = None
+    max_frames: int | None = None
+    clouds: tuple[CloudSpec, ...] = ()
+    sun_elevation_deg: float = 45.0
+    sun_azimuth_deg: float = 150.0
+    visibility_m: float = 100000.0
+    ins_noise: InsNoise = field(default_factory=InsNoise)
+    time_offset_s: float = 0.0
+    wind_ned_ms: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    evolution: float = 0.0
+    channels: Literal[1, 3] = 3
+    image_format: Literal["png", "jpg"] = "png"
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        validate_scenario(self)
+
+    @property
+    def speed_ms(self) -> float:
+        """Ground speed in m/s."""
+        return self.speed_kt * KNOT_MS
+
+    def camera(self) -> Camera:
+        """The clip's camera: size, field of view and distortion of the scenario."""
+        w, h = self.size
+        return Camera.from_fov(w, h, self.fov_deg[0], self.fov_deg[1], dist=tuple(self.distortion))
+
+    def heading_vectors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unit vectors (NED) ahead and to the right along the flight path."""
+        r = rot_z(np.radians(self.heading_deg))
+        return r @ np.array([1.0, 0.0, 0.0]), r @ np.array([0.0, 1.0, 0.0])
+
+    def reference_point(self) -> np.ndarray:
+        """The point ``start_distance_m`` ahead of the start (NED)."""
+        ahead, _ = self.heading_vectors()
+        return ahead * self.start_distance_m
+
+    def box_centers(self) -> np.ndarray:
+        """(C, 3) truth box centres in NED at t = 0."""
+        ahead, right = self.heading_vectors()
+        up = np.array([0.0, 0.0, -1.0])
+        ref = self.reference_point()
+        return np.array(
+            [
+                ref + c.offset_m[0] * ahead + c.offset_m[1] * right + c.offset_m[2] * up
+                for c in self.clouds
+            ]
+        ).reshape(-1, 3)
+
+    def position(self, t: np.ndarray | float) -> np.ndarray:
+        """The aircraft's (and camera's) NED position at time(s) t, shape (..., 3)."""
+        ahead, _ = self.heading_vectors()
+        return np.asarray(t, dtype=float)[..., None] * self.speed_ms * ahead
+
+    def pose(self, t: float) -> Pose:
+        """The true camera pose at time t."""
+        return Pose.from_attitude(
+            self.position(t), 0.0, self.pitch_deg, self.heading_deg, 0.0, self.gimbal_tilt_deg, 0.0
+        )
+
+
+def _check(cond: bool, msg: str) -> None:
+    if not cond:
+        raise ConfigError(msg)
+
+
+def validate_scenario(s: Scenario) -> None:
+    """Reject impossible scenarios before anything is rendered (raises ConfigError)."""
+    _check(s.speed_kt > 0 and np.isfinite(s.speed_kt), f"speed_kt must be > 0, got {s.speed_kt}")
+    _check(0 < s.fps <= 1000, f"fps must be in (0, 1000], got {s.fps}")
+    _check(
+        s.size[0] >= 32 and s.size[1] >= 32,
+        f"size must be at least 32x32, got {s.size[0]}x{s.size[1]}",
+    )
+    _check(s.size[0] * s.size[1] <= 4096 * 4096, f"size {s.size[0]}x{s.size[1]} is too large")
+    for i, f in enumerate(s.fov_deg):
+        _check(0 < f <= 179, f"fov_deg[{i}] must be in (0, 179], got {f}")
+    _check(len(s.clouds) > 0, "clouds: a scenario needs at least one cloud")
+    names = [c.name for c in s.clouds]
+    _check(len(set(names)) == len(names), f"clouds: names must be unique, got {names}")
+    for c in s.clouds:
+        _check(
+            all(v > 0 for v in c.size_m),
+            f"clouds[{c.name}].size_m must be positive, got {list(c.size_m)}",
+        )
+        _check(
+            all(v <= 50000 for v in c.size_m),
+            f"clouds[{c.name}].size_m over 50 km: {list(c.size_m)}",
+        )
+        _check(c.density > 0, f"clouds[{c.name}].density must be > 0, got {c.density}")
+    _check(s.start_distance_m > 0, f"start_distance_m must be > 0, got {s.start_distance_m}")
+    if s.end_distance_m is not None:
+        _check(
+            s.end_distance_m < s.start_distance_m,
+            f"end_distance_m ({s.end_distance_m}) must be below "
+            f"start_distance_m ({s.start_distance_m})",
+        )
+    if s.max_frames is not None:
+        _check(s.max_frames >= 1, f"max_frames must be >= 1, got {s.max_frames}")
+    _check(s.visibility_m > 0, f"visibility_m must be > 0, got {s.visibility_m}")
+    _check(
+        -90 <= s.sun_elevation_deg <= 90,
+        f"sun_elevation_deg must be in [-90, 90], got {s.sun_elevation_deg}",
+    )
+    _check(
+        -90 <= s.pitch_deg <= 90 and -90 <= s.gimbal_tilt_deg <= 90,
+        "pitch_deg and gimbal_tilt_deg must be in [-90, 90]",
+    )
+    _check(
+        s.ins_noise.position_m >= 0 and s.ins_noise.attitude_deg >= 0,
+        "ins_noise values must be >= 0",
+    )
+    _check(0 <= s.evolution <= 1, f"evolution must be in [0, 1], got {s.evolution}")
+    _check(abs(s.time_offset_s) < 60, f"time_offset_s must be within ±60 s, got {s.time_offset_s}")
+    _check(-90 <= s.origin.lat <= 90 and -180 <= s.origin.lon <= 360, "origin lat/lon out of range")
+    _check(
+        s.ground_alt_m < s.origin.alt,
+        f"ground_alt_m ({s.ground_alt_m}) must be below origin.alt ({s.origin.alt})",
+    )
+    if any(abs(d) > 0 for d in s.distortion):
+        s.camera()  # Camera checks the coefficients' count; the renderer undistorts with OpenCV
+    centers = s.box_centers()
+    ground_d = s.origin.alt - s.ground_alt_m
+    for c, ctr in zip(s.clouds, centers, strict=True):
+        _check(ctr[2] + c.size_m[2] / 2 < ground_d, f"clouds[{c.name}] reaches below the ground")
+
+
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    """A scenario name (``paper-approach``) or a YAML path -> the YAML file."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.is_file():
+        if not p.is_file():
+            raise ConfigError("scenario file not found", p)
+        return p
+    candidate = SCENARIO_DIR / f"{name_or_path}.yaml"
+    if not candidate.is_file():
+        known = sorted(q.stem for q in SCENARIO_DIR.glob("*.yaml")) if SCENARIO_DIR.is_dir() else []
+        raise ConfigError(
+            f"unknown scenario {str(name_or_path)!r} (known: {', '.join(known) or 'none'}; "
+            "or give a YAML path)"
+        )
+    return candidate
+
+
+def load_scenario(name_or_path: str | Path | dict, **overrides: object) -> Scenario:
+    """Load a scenario by name, path or mapping, with keyword overrides (``speed_kt=250``).
+
+    Raises:
+        ConfigError: unknown scenario, unknown key, wrong type or an impossible value, with
+            the file named.
+    """
+    ov = {
+        k: (list(v) if isinstance(v, tuple) else v) for k, v in overrides.items() if v is not None
+    }
+    if isinstance(name_or_path, dict):
+        try:
+            return parse_config(name_or_path, Scenario, source="<scenario>", overrides=ov)
+        except ConfigError as exc:
+            raise ConfigError(exc.message, exc.path or "<scenario>") from exc
+    path = resolve_scenario_path(name_or_path)
+    try:
+        return load_config(path, Scenario, overrides=ov)
+    except ConfigError as exc:
+        if exc.path is None:
+            raise ConfigError(exc.message, path) from exc
+        raise
+
+
+def scenario_frame_times(s: Scenario, world_visible: object = None) -> np.ndarray:
+    """Frame times from t = 0 until the end distance, the clouds leaving view, or max_frames.
+
+    Args:
+        s: the scenario.
+        world_visible: a callable ``t -> bool`` saying whether any cloud is in view at t; used
+            when ``end_distance_m`` is null.
+    """
+    dt = 1.0 / s.fps
+    if s.end_distance_m is not None:
+        n = int(np.floor((s.start_distance_m - s.end_distance_m) / s.speed_ms * s.fps)) + 1
+    else:
+        # run until the aircraft is past every box's far side, then cut at the last visible frame
+        centers = s.box_centers()
+        ahead, _ = s.heading_vectors()
+        reach = max(
+            float((ctr @ ahead) + np.linalg.norm(c.size_m) / 2)
+            for c, ctr in zip(s.clouds, centers, strict=True)
+        )
+        n = int(np.ceil(max(reach, 0.0) / s.speed_ms * s.fps)) + 1
+        if world_visible is not None:
+            n_vis = n
+            while n_vis > 1 and not world_visible((n_vis - 1) * dt):
+                n_vis -= 1
+            n = n_vis
+    if s.max_frames is not None:
+        n = min(n, s.max_frames)
+    return np.arange(n) * dt
