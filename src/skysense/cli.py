@@ -17,6 +17,8 @@ from skysense.core.errors import SkysenseError
 
 #: sub-command name -> "module:attribute" of its click command (one explicit registry).
 COMMANDS: dict[str, str] = {
+    "run": "skysense.commands.run:run",
+    "report": "skysense.commands.report:report",
     "data": "skysense.commands.data:data",
     "eval": "skysense.commands.eval:eval_cmd",
     "export": "skysense.commands.export:export",

@@ -1,0 +1,122 @@
+"""``skysense run``: cloud position estimation over a clip, written as a run folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command("run")
+@click.option(
+    "--clip",
+    "clip_dir",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Clip folder (clip.yaml, meta.csv, frames/, optional masks/ and truth.yaml).",
+)
+@click.option(
+    "--model",
+    default=None,
+    help="Segmentation model (.onnx), or 'classical' for the non-learned baseline.",
+)
+@click.option(
+    "--mask-source",
+    type=click.Choice(["model", "truth"]),
+    default=None,
+    help="'truth' uses the clip's masks/ instead of a model (default: model).",
+)
+@click.option(
+    "--config",
+    "config_path",
+    default="default",
+    show_default=True,
+    help="Pipeline YAML, or 'paper' / 'default' for the shipped ones.",
+)
+@click.option("--baseline-m", type=float, default=None, help="Override sampling.baseline_m.")
+@click.option("--out", required=True, type=click.Path(path_type=Path), help="Run folder to write.")
+@click.option("--max-frames", type=int, default=None, help="Stop after this many frames.")
+@click.option("--threads", type=int, default=None, help="onnxruntime threads (default: all cores).")
+@click.option(
+    "--no-report",
+    is_flag=True,
+    help="Skip plots and report.html (build later with skysense report).",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seeds RANSAC.")
+def run(
+    clip_dir: Path,
+    model: str | None,
+    mask_source: str | None,
+    config_path: str,
+    baseline_m: float | None,
+    out: Path,
+    max_frames: int | None,
+    threads: int | None,
+    no_report: bool,
+    seed: int,
+) -> None:
+    """Estimate cloud positions over a clip into occupancy grids, and report.
+
+    Writes RUN/config.yaml, iterations.csv (one row per sample frame), metrics.json,
+    grid.npz, grid.bt / grid.ot (OctoMap, ENU axes), plots/*.png and report.html.
+
+    \b
+    Examples:
+      skysense run --clip clip250 --mask-source truth --out runs/c250
+      skysense run --clip clip70 --model model.onnx --config paper --baseline-m 50 --out runs/p70
+      skysense report runs/c250
+    """
+    import numpy as np
+
+    from skysense.core.errors import ConfigError
+    from skysense.formats import read_clip
+    from skysense.inference.config import load_pipeline_config
+    from skysense.inference.runner import run_clip
+
+    source = mask_source or ("model" if model is not None else None)
+    if source is None:
+        raise click.UsageError("give --model FILE.onnx or --mask-source truth")
+    if source == "model" and model is None:
+        raise click.UsageError("--mask-source model needs --model FILE.onnx")
+    if source == "truth" and model is not None:
+        raise click.UsageError("--model and --mask-source truth exclude each other")
+    overrides = {"sampling.baseline_m": baseline_m} if baseline_m is not None else None
+    config = load_pipeline_config(config_path, overrides=overrides)
+    clip = read_clip(clip_dir)
+    segmenter = None
+    if source == "model" and model == "classical":
+        from skysense.inference.classical import ClassicalSegmenter
+
+        segmenter = ClassicalSegmenter()
+    elif source == "model":
+        from skysense.inference.segmenter import Segmenter
+
+        segmenter = Segmenter(model, threads=threads)
+    if max_frames is not None and max_frames < 1:
+        raise ConfigError(f"--max-frames must be >= 1, got {max_frames}")
+    result = run_clip(
+        clip,
+        out,
+        config,
+        segmenter=segmenter,
+        mask_source=source,
+        rng=np.random.default_rng(seed),
+        max_frames=max_frames,
+    )
+    if not no_report:
+        from skysense.report import build_report
+
+        build_report(out)
+    m = result.metrics
+    click.echo(
+        f"{out}: {m['sample_frames']} sample frames, {m['frames_skipped']} frames skipped, "
+        f"median iteration {_fmt(m.get('iteration_ms_median'), 'ms')}, "
+        f"inside share <7 km {_fmt(m.get('inside_share_lt7km'), '')}, "
+        f"first inside {_fmt(m.get('first_inside_m'), 'm')}"
+    )
+
+
+def _fmt(v: float | None, unit: str) -> str:
+    if v is None:
+        return "n/a"
+    return f"{v:.0f} {unit}".strip() if unit else f"{v:.3f}"

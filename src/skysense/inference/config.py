@@ -1,0 +1,198 @@
+"""The estimation pipeline's configuration: one frozen dataclass per stage, loaded strictly.
+
+``configs/pipeline/paper.yaml`` holds the paper's parameters and behaviour (Dudek & Stütz 2025,
+section 2.3 and table 5); ``configs/pipeline/default.yaml`` turns on the improvements of
+DESIGN.md "The estimation pipeline" that the benchmark found to help. Every improvement has its
+own switch, and the dataclass defaults are the paper's setting, so an empty file is the paper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from skysense.core.config import load_config
+from skysense.core.errors import ConfigError
+
+#: where the shipped configurations live (the repository's ``configs/pipeline``).
+CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs" / "pipeline"
+
+
+@dataclass(frozen=True)
+class SamplingConfig:
+    """When a frame becomes a sample frame: after ``baseline_m`` of camera travel (paper 2.3.3)."""
+
+    baseline_m: float = 200.0
+
+    def __post_init__(self) -> None:
+        if not self.baseline_m > 0:
+            raise ConfigError(f"sampling.baseline_m must be > 0, got {self.baseline_m}")
+
+
+@dataclass(frozen=True)
+class FeaturesConfig:
+    """The detector ensemble: Shi–Tomasi and ORB on the raw, CLAHE and blurred frame (2.3.3)."""
+
+    images: tuple[str, ...] = ("raw", "clahe", "blur")
+    detectors: tuple[str, ...] = ("shi_tomasi", "orb")
+    shi_tomasi_max_corners: int = 400
+    shi_tomasi_quality: float = 0.01
+    shi_tomasi_min_distance_px: float = 7.0
+    shi_tomasi_block_size: int = 7
+    orb_features: int = 400
+    orb_fast_threshold: int = 10
+    clahe_clip: float = 2.0
+    clahe_tile: int = 8
+    blur_ksize: int = 5
+    mask_erode_px: int = 0
+    max_per_frame: int = 2000
+
+    def __post_init__(self) -> None:
+        bad = [i for i in self.images if i not in ("raw", "clahe", "blur")]
+        if bad or not self.images:
+            raise ConfigError(
+                "features.images must be a non-empty subset of raw, clahe, blur; "
+                f"got {list(self.images)}"
+            )
+        bad = [d for d in self.detectors if d not in ("shi_tomasi", "orb")]
+        if bad or not self.detectors:
+            raise ConfigError(
+                "features.detectors must be a non-empty subset of shi_tomasi, orb; "
+                f"got {list(self.detectors)}"
+            )
+        if self.blur_ksize < 1 or self.blur_ksize % 2 == 0:
+            raise ConfigError(f"features.blur_ksize must be odd and >= 1, got {self.blur_ksize}")
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Parallel feature tracks followed by pyramidal Lucas–Kanade between sample frames."""
+
+    max_tracks: int = 10
+    max_frames_per_track: int = 10
+    lk_window_px: int = 21
+    lk_levels: int = 4
+    lk_iterations: int = 30
+    forward_backward_px: float = (
+        0.0  #: > 0 drops features whose back-tracked position misses by more
+    )
+
+    def __post_init__(self) -> None:
+        if self.max_tracks < 1 or self.max_frames_per_track < 2:
+            raise ConfigError("tracking.max_tracks must be >= 1 and max_frames_per_track >= 2")
+
+
+@dataclass(frozen=True)
+class FiltersConfig:
+    """2D filters in the image plane (2.3.4): contour filter and homography RANSAC."""
+
+    contour: bool = True
+    ransac: bool = True
+    ransac_px: float = 10.0
+    #: > 0 merges features of different tracks that lie within this many pixels (DESIGN.md extra).
+    merge_duplicates_px: float = 0.0
+
+
+@dataclass(frozen=True)
+class TriangulationConfig:
+    """N-view triangulation per track (2.3.5) and the pose reference it uses."""
+
+    #: False: poses relative to the first sample frame, as the paper; True: absolute poses.
+    absolute_poses: bool = False
+    refine: bool = True
+    refine_iterations: int = 3
+    #: > 0 holds back points whose rays meet at a smaller angle (clouds near the focus of
+    #: expansion triangulate badly, paper section 4.2).
+    min_angle_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlausibilityConfig:
+    """Checks on triangulated points (2.3.6)."""
+
+    max_reprojection_px: float = 10.0
+    max_range_m: float = 20000.0
+
+
+@dataclass(frozen=True)
+class ClusterConfig:
+    """DBSCAN outlier removal (2.3.7); the paper gives no parameters, these fit 300 m cells."""
+
+    enabled: bool = True
+    eps_m: float = 300.0
+    min_samples: int = 5
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """The occupancy grids' update rule (2.3.8, equations 3–4) and their bounds."""
+
+    cell_m: float = 300.0
+    full_evidence_points: int = 20
+    gain: float = 0.25
+    decay: float = 0.75
+    occupied: float = 0.5
+    #: False: every cell without points decays (the paper); True: only cells the camera could see.
+    decay_visible_only: bool = False
+    #: True: the 2D grid marks free and occluded/outside-FOV cells (the paper's figure 3a colours).
+    free_occluded_2d: bool = False
+    #: cells below this probability are dropped, and cells farther than ``extent_m`` from the
+    #: aircraft (horizontally) too: the grid's memory stays bounded over a long flight.
+    min_p: float = 1e-3
+    extent_m: float = 30000.0
+
+    def __post_init__(self) -> None:
+        if not self.cell_m > 0 or self.full_evidence_points < 1:
+            raise ConfigError("grid.cell_m must be > 0 and grid.full_evidence_points >= 1")
+        if not (0 < self.gain <= 1 and 0 <= self.decay <= 1 and 0 < self.occupied < 1):
+            raise ConfigError("grid.gain in (0, 1], grid.decay in [0, 1], grid.occupied in (0, 1)")
+
+
+@dataclass(frozen=True)
+class WindConfig:
+    """Known wind at flight level, removed from cloud motion before triangulation."""
+
+    remove: bool = False
+    ned_ms: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """The whole estimation pipeline (DESIGN.md "The estimation pipeline")."""
+
+    name: str = "paper"
+    sampling: SamplingConfig = field(default_factory=SamplingConfig)
+    features: FeaturesConfig = field(default_factory=FeaturesConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    filters: FiltersConfig = field(default_factory=FiltersConfig)
+    triangulation: TriangulationConfig = field(default_factory=TriangulationConfig)
+    plausibility: PlausibilityConfig = field(default_factory=PlausibilityConfig)
+    cluster: ClusterConfig = field(default_factory=ClusterConfig)
+    grid: GridConfig = field(default_factory=GridConfig)
+    wind: WindConfig = field(default_factory=WindConfig)
+
+
+def resolve_config_path(path_or_name: str | Path) -> Path:
+    """A config file path; a bare name such as ``paper`` or ``default`` means a shipped one."""
+    p = Path(path_or_name)
+    if p.is_file():
+        return p
+    shipped = CONFIG_DIR / f"{p.stem}.yaml"
+    if p.suffix in ("", ".yaml") and p.parent == Path(".") and shipped.is_file():
+        return shipped
+    raise ConfigError("pipeline configuration not found (give a YAML file or 'paper'/'default')", p)
+
+
+def load_pipeline_config(
+    path_or_name: str | Path = "default", overrides: dict | None = None
+) -> PipelineConfig:
+    """Load a pipeline YAML (or a shipped one by name) into a PipelineConfig.
+
+    Args:
+        path_or_name: a YAML file, or ``"paper"`` / ``"default"``.
+        overrides: dotted keys applied on top, e.g. ``{"sampling.baseline_m": 50}``.
+
+    Raises:
+        ConfigError: missing file, unknown key (with "did you mean"), wrong type or value.
+    """
+    return load_config(resolve_config_path(path_or_name), PipelineConfig, overrides=overrides)

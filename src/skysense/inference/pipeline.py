@@ -1,0 +1,413 @@
+"""The per-frame cloud position estimation pipeline (paper section 2.3; DESIGN.md "The estimation
+pipeline").
+
+``Pipeline.step(image, meta)`` takes one frame and its meta.csv row, as a clip reader, a live
+camera or a ROS 2 node delivers them, and returns an ``Update``: counts per stage, this
+iteration's points, the grids and timings. It composes the pure stage functions of
+``features``, ``tracks``, ``filters``, ``triangulation``, ``plausibility`` and ``grid`` and does
+no I/O and no plotting. Between sample frames a step only computes the pose; callers may ask
+``wants_frame(meta)`` first and skip decoding images the pipeline will not look at.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skysense.core.errors import DataError
+from skysense.geometry.camera import Camera
+from skysense.geometry.geodesy import GeoOrigin
+from skysense.geometry.pose import POSE_COLUMNS, Pose
+from skysense.inference.config import PipelineConfig
+from skysense.inference.features import detect_features, to_gray
+from skysense.inference.filters import cluster_filter, contour_filter, homography_filter
+from skysense.inference.grid import OccupancyGrid, grid2d_states
+from skysense.inference.plausibility import check_points
+from skysense.inference.result import Segmentation
+from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks
+from skysense.inference.triangulation import (
+    refine_points,
+    triangulate_dlt,
+    triangulation_angles,
+    view_matrices,
+)
+
+#: the counters of one iteration, named as iterations.csv names them (DESIGN.md "Runs").
+COUNT_KEYS = (
+    "features_detected",
+    "features_tracked",
+    "features",
+    "segmented_px",
+    "lost_untrackable",
+    "lost_contour",
+    "lost_duplicate",
+    "lost_ransac",
+    "lost_reprojection",
+    "lost_implausible",
+    "held_angle",
+    "lost_cluster",
+    "points_triangulated",
+    "tracks",
+)
+
+
+@dataclass
+class Update:
+    """What one ``Pipeline.step`` produced.
+
+    Attributes:
+        frame: the meta row's frame number.
+        t: its timestamp, seconds.
+        is_sample: whether the frame was a sample frame (only then are counts and grids new).
+        skipped: the frame could not be used (``skip_reason``: ``metadata`` or ``frame``).
+        sample_index: running number of the sample frame (−1 if none).
+        pose: the camera pose, or None when the metadata were unusable.
+        baseline_m: camera travel since the previous sample frame (0 for the first).
+        counts: ``COUNT_KEYS`` → int.
+        points: (N, 3) NED points that entered the grids this iteration.
+        grid2d, grid3d: the live grids (not copies).
+        segment_ms, iteration_ms: timings of the sample frame.
+    """
+
+    frame: int
+    t: float
+    is_sample: bool = False
+    skipped: bool = False
+    skip_reason: str = ""
+    sample_index: int = -1
+    pose: Pose | None = None
+    baseline_m: float = 0.0
+    counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNT_KEYS, 0))
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    grid2d: OccupancyGrid | None = None
+    grid3d: OccupancyGrid | None = None
+    segment_ms: float = 0.0
+    iteration_ms: float = 0.0
+
+    @property
+    def density(self) -> float:
+        """Features per segmented pixel (the paper's figure 8)."""
+        px = self.counts["segmented_px"]
+        return self.counts["features"] / px if px else 0.0
+
+
+class Pipeline:
+    """Monocular cloud position estimation, one frame at a time.
+
+    Args:
+        config: the pipeline configuration (``load_pipeline_config``).
+        segmenter: a callable image → ``Segmentation`` (e.g. ``skysense.inference.Segmenter``);
+            may be None when every ``step`` passes its own ``mask``.
+        camera: the intrinsics of the frames.
+        origin: the local NED frame's origin (clip.yaml ``origin``).
+        lever_arm: the camera centre from the INS point, body frame, metres.
+        rng: seeds RANSAC so runs repeat.
+    """
+
+    def __init__(
+        self,
+        config: PipelineConfig,
+        segmenter: Callable[[np.ndarray], Segmentation] | None,
+        camera: Camera,
+        origin: GeoOrigin | None = None,
+        lever_arm: np.ndarray | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self.config = config
+        self.segmenter = segmenter
+        self.camera = camera
+        self.origin = origin if origin is not None else GeoOrigin(0.0, 0.0, 0.0)
+        self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, float)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.grid2d = OccupancyGrid(config.grid, 2)
+        self.grid3d = OccupancyGrid(config.grid, 3)
+        self.tracks: list[Track] = []
+        self._prev_gray: np.ndarray | None = None
+        self._last_sample_c: np.ndarray | None = None
+        self._reference: Pose | None = None
+        self._n_samples = 0
+        self._next_track_id = 0
+        self._pose_cache: tuple[tuple[float, float], Pose | None] | None = None
+
+    # --- pose and sampling -------------------------------------------------------------
+
+    def pose_of(self, meta: Mapping[str, float]) -> Pose | None:
+        """The camera pose of a meta row, or None when a pose field is missing or not finite."""
+        key = (float(meta.get("frame", -1)), float(meta.get("t", math.nan)))
+        if self._pose_cache is not None and self._pose_cache[0] == key:
+            return self._pose_cache[1]
+        pose = None
+        vals = [meta.get(c) for c in POSE_COLUMNS]
+        if all(v is not None and math.isfinite(float(v)) for v in vals):
+            pose = Pose.from_meta(meta, self.origin, self.lever_arm)
+        self._pose_cache = (key, pose)
+        return pose
+
+    def wants_frame(self, meta: Mapping[str, float]) -> bool:
+        """Whether ``step`` will use the image of this row (it is due as a sample frame)."""
+        pose = self.pose_of(meta)
+        if pose is None:
+            return False
+        if self._last_sample_c is None:
+            return True
+        return (
+            float(np.linalg.norm(pose.C - self._last_sample_c)) >= self.config.sampling.baseline_m
+        )
+
+    # --- the step ------------------------------------------------------------------------
+
+    def step(
+        self, image: np.ndarray | None, meta: Mapping[str, float], mask: np.ndarray | None = None
+    ) -> Update:
+        """Feed one frame and its metadata.
+
+        Args:
+            image: HxW or HxWxC uint8 frame; None when it could not be read (the frame is then
+                skipped if it was due as a sample frame).
+            meta: the frame's meta.csv row (``frame``, ``t``, ``lat`` … ``gimbal_roll``).
+            mask: optional HxW bool cloud mask used instead of the segmenter (``--mask-source
+                truth``).
+
+        Returns:
+            The Update; ``is_sample`` is false between sample frames.
+        """
+        t_start = time.perf_counter()
+        up = Update(
+            frame=int(meta.get("frame", -1)),
+            t=float(meta.get("t", math.nan)),
+            grid2d=self.grid2d,
+            grid3d=self.grid3d,
+        )
+        pose = self.pose_of(meta)
+        if pose is None or not math.isfinite(up.t):
+            up.skipped, up.skip_reason = True, "metadata"
+            return up
+        up.pose = pose
+        if not self.wants_frame(meta):
+            return up
+        if image is None:
+            up.skipped, up.skip_reason = True, "frame"
+            return up
+        gray = to_gray(image)
+        t_seg = time.perf_counter()
+        if mask is None:
+            if self.segmenter is None:
+                raise DataError("no segmenter and no mask given to Pipeline.step")
+            mask = self.segmenter(image).cloud_mask
+        mask = np.asarray(mask, bool)
+        if mask.shape != gray.shape:
+            raise DataError(f"cloud mask {mask.shape} does not match the frame {gray.shape}")
+        up.segment_ms = (time.perf_counter() - t_seg) * 1e3
+        up.is_sample, up.sample_index = True, self._n_samples
+        if self._last_sample_c is not None:
+            up.baseline_m = float(np.linalg.norm(pose.C - self._last_sample_c))
+        if self._reference is None:
+            self._reference = pose
+        c = up.counts
+        c["segmented_px"] = int(mask.sum())
+        tracked = self._follow(gray, mask, pose, up.t, c)
+        self._start_track(gray, mask, pose, up.t, tracked, c)
+        up.points = self._triangulate(pose, up.t, c)
+        self._update_grids(up.points, pose)
+        self.tracks = prune_tracks(self.tracks, self.config.tracking)
+        while len(self.tracks) > self.config.tracking.max_tracks:
+            self.tracks.pop(0)
+        c["tracks"] = len(self.tracks)
+        c["features"] = c["features_detected"] + c["features_tracked"]
+        self._prev_gray, self._last_sample_c = gray, pose.C.copy()
+        self._n_samples += 1
+        up.iteration_ms = (time.perf_counter() - t_start) * 1e3
+        return up
+
+    def _follow(
+        self, gray: np.ndarray, mask: np.ndarray, pose: Pose, t: float, c: dict[str, int]
+    ) -> np.ndarray:
+        """Stage 3b–4: follow the tracks into this sample frame and apply the 2D filters."""
+        live = [tr for tr in self.tracks if tr.n_features > 0]
+        if not live or self._prev_gray is None:
+            return np.zeros((0, 2), np.float32)
+        cfg = self.config
+        prev = np.concatenate([tr.last for tr in live])
+        owner = np.concatenate([np.full(tr.n_features, tr.track_id) for tr in live])
+        new, ok = lk_follow(self._prev_gray, gray, prev, cfg.tracking)
+        c["lost_untrackable"] += int((~ok).sum())
+        if cfg.filters.contour:
+            inside = contour_filter(new, mask)
+            c["lost_contour"] += int((ok & ~inside).sum())
+            ok &= inside
+        if cfg.filters.merge_duplicates_px > 0 and ok.any():
+            idx = np.flatnonzero(ok)
+            dup = duplicate_mask(new[idx], owner[idx], cfg.filters.merge_duplicates_px)
+            c["lost_duplicate"] += int(dup.sum())
+            ok[idx[dup]] = False
+        if cfg.filters.ransac and ok.sum() >= 4:
+            idx = np.flatnonzero(ok)
+            keep = homography_filter(
+                self.camera.undistort_pixels(prev[idx]),
+                self.camera.undistort_pixels(new[idx]),
+                cfg.filters.ransac_px,
+                self.rng,
+            )
+            c["lost_ransac"] += int((~keep).sum())
+            ok[idx[~keep]] = False
+        start = 0
+        for tr in live:
+            sl = slice(start, start + tr.n_features)
+            start += tr.n_features
+            k = ok[sl]
+            tr.keep(k)
+            if tr.n_features:
+                tr.add_view(self._n_samples, pose, t, new[sl][k])
+        c["features_tracked"] += int(ok.sum())
+        return new[ok]
+
+    def _start_track(
+        self,
+        gray: np.ndarray,
+        mask: np.ndarray,
+        pose: Pose,
+        t: float,
+        tracked: np.ndarray,
+        c: dict[str, int],
+    ) -> None:
+        """Stage 3a: a new track from the detector ensemble inside the mask."""
+        det = detect_features(gray, mask, self.config.features)
+        px = self.config.filters.merge_duplicates_px
+        if px > 0 and len(det) and len(tracked):
+            from scipy.spatial import cKDTree  # scipy comes with scikit-learn
+
+            d, _ = cKDTree(tracked).query(det, k=1)
+            fresh = d > px
+            c["lost_duplicate"] += int((~fresh).sum())
+            det = det[fresh]
+        c["features_detected"] += len(det)
+        if len(det):
+            self.tracks.append(Track.start(self._next_track_id, self._n_samples, pose, t, det))
+            self._next_track_id += 1
+
+    def _view_poses(self, tr: Track, t_now: float) -> list[Pose]:
+        """The track's poses, moved into the air mass's frame when known wind is removed.
+
+        A cloud drifting with wind w sits at X + w (t − t_now) at time t; shifting each camera
+        centre by w (t_now − t) makes the cloud still, and the points come out where the cloud
+        is now.
+        """
+        wind = self.config.wind
+        if not wind.remove or not any(wind.ned_ms):
+            return tr.poses
+        w = np.asarray(wind.ned_ms, float)
+        return [
+            Pose(p.R_nc, p.C + w * (t_now - tk)) for p, tk in zip(tr.poses, tr.times, strict=True)
+        ]
+
+    def _triangulate(self, pose: Pose, t: float, c: dict[str, int]) -> np.ndarray:
+        """Stages 5–7: triangulate every track, test plausibility, cluster; returns NED points."""
+        cfg = self.config
+        ref = None if cfg.triangulation.absolute_poses else self._reference
+        out_pts, out_src = [], []
+        keeps: dict[int, np.ndarray] = {}
+        for ti, tr in enumerate(self.tracks):
+            if tr.n_views < 2 or tr.n_features == 0:
+                continue
+            poses = self._view_poses(tr, t)
+            v, n = tr.obs.shape[:2]
+            und = self.camera.undistort_pixels(tr.obs.reshape(-1, 2)).reshape(v, n, 2)
+            P, rot, off = view_matrices(poses, self.camera, ref)
+            X = triangulate_dlt(P, und)
+            if cfg.triangulation.refine:
+                X = refine_points(P, und, X, cfg.triangulation.refine_iterations)
+            X_ned = X @ rot.T + off
+            res = check_points(P, und, X, X_ned, poses[-1], self.camera, cfg.plausibility)
+            c["lost_reprojection"] += int(res.bad_reprojection.sum())
+            c["lost_implausible"] += int(res.implausible.sum())
+            keep = res.keep
+            emit = keep.copy()
+            if cfg.triangulation.min_angle_deg > 0 and keep.any():
+                ang = triangulation_angles(
+                    np.stack([p.C for p in poses]), np.where(keep[:, None], X_ned, 0.0)
+                )
+                held = keep & (ang < cfg.triangulation.min_angle_deg)
+                c["held_angle"] += int(held.sum())
+                emit &= ~held
+            keeps[ti] = keep
+            idx = np.flatnonzero(emit)
+            out_pts.append(X_ned[idx])
+            out_src.append(np.stack([np.full(len(idx), ti), idx], axis=1))
+        pts = np.concatenate(out_pts) if out_pts else np.zeros((0, 3))
+        src = np.concatenate(out_src) if out_src else np.zeros((0, 2), np.int64)
+        if cfg.cluster.enabled and len(pts):
+            ck = cluster_filter(pts, cfg.cluster.eps_m, cfg.cluster.min_samples)
+            c["lost_cluster"] += int((~ck).sum())
+            for ti, fi in src[~ck]:
+                keeps[int(ti)][int(fi)] = False
+            pts = pts[ck]
+        for ti, keep in keeps.items():
+            self.tracks[ti].keep(keep)
+        c["points_triangulated"] = len(pts)
+        return pts
+
+    def _update_grids(self, points: np.ndarray, pose: Pose) -> None:
+        """Stage 8: both grids, decaying everywhere or only where the camera could see."""
+        g = self.config.grid
+        d3 = d2 = None
+        if g.decay_visible_only:
+            d3 = lambda cen: self.visible_3d(cen, pose)  # noqa: E731
+            d2 = lambda cen: self.visible_2d(cen, pose)  # noqa: E731
+        self.grid3d.update(points, d3, pose.C[:2])
+        self.grid2d.update(points[:, :2], d2, pose.C[:2])
+
+    # --- visibility and display ----------------------------------------------------------
+
+    def visible_3d(self, centres: np.ndarray, pose: Pose) -> np.ndarray:
+        """Which NED points the camera sees: in front, inside the image, within range."""
+        px, front = pose.project(self.camera, centres)
+        near = np.linalg.norm(centres - pose.C, axis=1) <= self.config.plausibility.max_range_m
+        return front & self.camera.in_image(px) & near
+
+    def heading(self, pose: Pose) -> float:
+        """The optical axis's azimuth in the (north, east) plane, radians."""
+        ax = pose.optical_axis
+        return float(math.atan2(ax[1], ax[0]))
+
+    def visible_2d(self, centres_ne: np.ndarray, pose: Pose) -> np.ndarray:
+        """Which (north, east) cells lie in the horizontal field of view and within range."""
+        d = np.asarray(centres_ne, float) - pose.C[:2]
+        az = np.arctan2(d[:, 1], d[:, 0])
+        daz = np.angle(np.exp(1j * (az - self.heading(pose))))
+        hfov = math.radians(self.camera.fov_deg[0])
+        return (np.abs(daz) <= hfov / 2.0) & (
+            np.hypot(d[:, 0], d[:, 1]) <= self.config.plausibility.max_range_m
+        )
+
+    def radar(self, pose: Pose, half_extent_m: float = 20000.0) -> dict[str, np.ndarray]:
+        """The 2D grid around the aircraft as the paper's figure 3a shows it.
+
+        Returns:
+            ``p2d`` (S, S) probabilities and ``state2d`` (S, S) codes (grid.UNKNOWN, FREE,
+            OCCLUDED, OCCUPIED) with rows north and columns east, ``k0`` the [0, 0] cell's key,
+            ``aircraft_ne`` and ``heading_rad``.
+        """
+        g = self.config.grid
+        prob, k0 = self.grid2d.dense_window(pose.C[:2], half_extent_m)
+        state = grid2d_states(
+            prob,
+            k0,
+            g.cell_m,
+            pose.C[:2],
+            self.heading(pose),
+            math.radians(self.camera.fov_deg[0]),
+            self.config.plausibility.max_range_m,
+            g.occupied,
+            g.free_occluded_2d,
+        )
+        return {
+            "p2d": prob,
+            "state2d": state,
+            "k0": k0,
+            "aircraft_ne": pose.C[:2].copy(),
+            "heading_rad": np.array(self.heading(pose)),
+        }

@@ -1,0 +1,402 @@
+"""Drive a ``Pipeline`` over a clip and write the run folder (DESIGN.md "Runs").
+
+This is the file side of ``skysense run``: it reads frames and masks only when the pipeline
+wants them (sample frames), scores the grid against ``truth.yaml`` when the clip has one,
+keeps snapshots of the grids at chosen distances for the figures, and writes
+``config.yaml``, ``iterations.csv``, ``metrics.json``, ``grid.npz`` and ``grid.bt``/``grid.ot``.
+Plots and the page are the report's job (``skysense.report``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from skysense.core.config import dump_config
+from skysense.core.errors import DataError
+from skysense.formats.clip import Clip, write_text_atomic
+from skysense.formats.run import (
+    CONFIG_FILE,
+    GRID_FILE,
+    ITERATIONS_FILE,
+    METRICS_FILE,
+    OCTOMAP_BT,
+    OCTOMAP_OT,
+    iterations_csv_text,
+    write_metrics_json,
+    write_npz_atomic,
+)
+from skysense.geometry import KNOT_MS
+from skysense.inference.config import PipelineConfig
+from skysense.inference.critical import critical_distance
+from skysense.inference.grid import write_octomap
+from skysense.inference.pipeline import Pipeline, Update
+from skysense.inference.result import Segmentation
+from skysense.metrics.estimation import (
+    cells_vs_truth,
+    estimation_summary,
+    nearest_centre_distance,
+    outlier_bins,
+)
+
+SNAPSHOT_DISTANCES_M = (12000.0, 8000.0, 4000.0)  #: the paper's figure 11 shows 12 and 8 km
+SNAPSHOT_TOLERANCE_M = 1500.0
+
+
+@dataclass
+class RunResult:
+    """What ``run_clip`` wrote and measured."""
+
+    out: Path
+    metrics: dict
+    rows: list[dict] = field(default_factory=list)
+
+
+def current_rss_mb() -> float:
+    """This process's resident memory now, MiB (Linux /proc; NaN elsewhere)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            pages = int(fh.read().split()[1])
+        return pages * resource.getpagesize() / 2**20
+    except (OSError, ValueError, IndexError):
+        return math.nan
+
+
+def peak_rss_mb() -> float:
+    """This process's peak resident memory, MiB."""
+    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return kb / 1024.0 if sys.platform != "darwin" else kb / 2**20
+
+
+def read_image(path: Path | None) -> np.ndarray | None:
+    """A frame as OpenCV reads it (8-bit, 1 or 3 channels), or None if missing or unreadable."""
+    if path is None:
+        return None
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        return None
+    if img.dtype != np.uint8:
+        img = cv2.convertScaleAbs(img, alpha=255.0 / max(float(img.max()), 1.0))
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    return img
+
+
+def preflight(
+    clip: Clip, segmenter: Callable[[np.ndarray], Segmentation] | None, mask_source: str
+) -> None:
+    """Fail before the run on what cannot work: no masks for ``truth``, a model that rejects frames.
+
+    Raises:
+        DataError: ``--mask-source truth`` on a clip without masks.
+        ModelFormatError: (from the segmenter) a model whose channels do not fit the frames.
+    """
+    if mask_source == "truth" and not clip.has_masks:
+        raise DataError(
+            "--mask-source truth needs the clip's masks/ folder, which is missing", clip.root
+        )
+    if segmenter is not None:
+        for row in clip.meta:
+            img = read_image(clip.frame_path(int(row["frame"])))
+            if img is not None:
+                segmenter(img)  # a model that cannot take these frames raises here, before the run
+                return
+
+
+def _iteration_row(
+    up: Update,
+    pipe: Pipeline,
+    lo: np.ndarray | None,
+    hi: np.ndarray | None,
+    centres: np.ndarray | None,
+) -> dict:
+    row: dict = {
+        "frame": up.frame,
+        "t": up.t,
+        "baseline_m": up.baseline_m,
+        **up.counts,
+        "density": up.density,
+        "iteration_ms": up.iteration_ms,
+        "segment_ms": up.segment_ms,
+        "north_m": float(up.pose.C[0]),
+        "east_m": float(up.pose.C[1]),
+        "down_m": float(up.pose.C[2]),
+    }
+    keys, _ = pipe.grid3d.occupied()
+    row["occupied_cells"] = len(keys)
+    row["occupied_cells_2d"] = len(pipe.grid2d.occupied()[0])
+    if lo is not None:
+        inside, dist = cells_vs_truth(pipe.grid3d.centres(keys), pipe.config.grid.cell_m, lo, hi)
+        row["inside_cells"] = int(inside.sum())
+        row["outside_cells"] = int((~inside).sum())
+        row.update(outlier_bins(dist[~inside]))
+        row["dist_nearest_cloud_m"] = nearest_centre_distance(up.pose.C, centres)
+    else:
+        row["dist_nearest_cloud_m"] = math.nan
+    row["rss_mb"] = current_rss_mb()
+    return row
+
+
+def _snapshot(pipe: Pipeline, up: Update, label: str, dist: float) -> dict[str, np.ndarray]:
+    keys, p = pipe.grid3d.occupied()
+    radar = pipe.radar(up.pose)
+    return {
+        "label": np.array(label),
+        "frame": np.array(up.frame),
+        "t": np.array(up.t),
+        "dist_m": np.array(dist),
+        "C": up.pose.C.copy(),
+        "keys3d": keys,
+        "p3d": p,
+        **radar,
+    }
+
+
+def run_clip(
+    clip: Clip,
+    out: str | Path,
+    config: PipelineConfig,
+    segmenter: Callable[[np.ndarray], Segmentation] | None = None,
+    mask_source: str = "model",
+    show_progress: bool = True,
+    snapshot_m: Sequence[float] = SNAPSHOT_DISTANCES_M,
+    rng: np.random.Generator | None = None,
+    max_frames: int | None = None,
+) -> RunResult:
+    """Run the pipeline over a clip and write the run folder.
+
+    Args:
+        clip: the opened clip (``read_clip``).
+        out: the run folder (created; files in it are replaced one by one, atomically).
+        config: the pipeline configuration.
+        segmenter: the model (``mask_source="model"``).
+        mask_source: ``"model"`` or ``"truth"`` (the clip's masks/ instead of a model).
+        show_progress: a tqdm bar on stderr.
+        snapshot_m: distances to the nearest cloud at which grid snapshots are kept.
+        rng: seeds RANSAC.
+        max_frames: stop after this many frames (None: all).
+
+    Returns:
+        The metrics and rows written.
+    """
+    if mask_source not in ("model", "truth"):
+        raise DataError(f"mask source must be 'model' or 'truth', got {mask_source!r}")
+    if mask_source == "model" and segmenter is None:
+        raise DataError("a model is needed unless the mask source is 'truth'")
+    preflight(clip, segmenter if mask_source == "model" else None, mask_source)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    info = clip.info
+    pipe = Pipeline(
+        config,
+        segmenter if mask_source == "model" else None,
+        info.camera,
+        origin=info.origin,
+        lever_arm=np.asarray(info.lever_arm_body),
+        rng=rng if rng is not None else np.random.default_rng(0),
+    )
+    meta = clip.meta if max_frames is None else clip.meta[:max_frames]
+    rec = _Recorder(pipe, clip, snapshot_m, len(meta))
+    bar = None
+    if show_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=len(meta),
+            desc="run",
+            unit="frame",
+            file=sys.stderr,
+            dynamic_ncols=True,
+            mininterval=0.5,
+        )
+    for i, row in enumerate(meta):
+        image, mask, missing = _load_inputs(clip, pipe, row, mask_source)
+        up = pipe.step(image, row, mask)
+        rec.add(i, up, missing)
+        if bar is not None:
+            bar.update(1)
+            if up.is_sample:
+                d = rec.rows[-1]["dist_nearest_cloud_m"]
+                bar.set_postfix(
+                    samples=len(rec.rows),
+                    dist_km=f"{d / 1000:.1f}" if math.isfinite(d) else "-",
+                    it_ms=f"{up.iteration_ms:.0f}",
+                    refresh=False,
+                )
+    if bar is not None:
+        bar.close()
+    snaps = rec.finish()
+    metrics = _metrics(rec.rows, len(meta), rec.skipped, rec.speed_ms(), rec.lo is not None)
+    _write(
+        out, config, rec.rows, metrics, pipe, snaps, None if rec.lo is None else (rec.lo, rec.hi)
+    )
+    return RunResult(out, metrics, rec.rows)
+
+
+def _load_inputs(
+    clip: Clip, pipe: Pipeline, row: dict, mask_source: str
+) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
+    """The frame (and truth mask) if the pipeline wants this row; whether its file is missing."""
+    frame = int(row["frame"])
+    fpath = clip.frame_path(frame)
+    if not pipe.wants_frame(row):
+        return None, None, fpath is None
+    image = read_image(fpath)
+    if mask_source != "truth" or image is None:
+        return image, None, fpath is None
+    m = read_image(clip.mask_path(frame))
+    if m is None:  # a frame without its mask cannot be used with --mask-source truth
+        return None, None, fpath is None
+    return image, (m if m.ndim == 2 else m[..., 0]) > 0, False
+
+
+class _Recorder:
+    """Collects a run's iteration rows, skip counts, travelled distance and grid snapshots."""
+
+    def __init__(
+        self, pipe: Pipeline, clip: Clip, snapshot_m: Sequence[float], n_frames: int
+    ) -> None:
+        self.pipe = pipe
+        self.rows: list[dict] = []
+        self.snaps: list[dict[str, np.ndarray]] = []
+        self.skipped = {"metadata": 0, "frame": 0}
+        self.lo = self.hi = self.centres = None
+        if clip.truth:
+            self.lo = np.stack([c.lo for c in clip.truth])
+            self.hi = np.stack([c.hi for c in clip.truth])
+            self.centres = np.stack([np.asarray(c.center_ned) for c in clip.truth])
+        self.pending = sorted(snapshot_m, reverse=True) if clip.truth else []
+        self.thirds = [] if clip.truth else [n_frames // 3, 2 * n_frames // 3]
+        self.travelled, self.t_first, self.t_last = 0.0, math.nan, math.nan
+        self.c_prev: np.ndarray | None = None
+        self.last: Update | None = None
+        self.peak_cells, self.peak = 0, None
+
+    def add(self, i: int, up: Update, missing: bool) -> None:
+        """Record one step's result (``missing``: its frame file does not exist)."""
+        if up.skipped:
+            self.skipped[up.skip_reason] += 1
+        elif missing and up.pose is not None:
+            self.skipped["frame"] += (
+                1  # a missing file counts even where the pipeline would not read it
+            )
+        if up.pose is not None and not up.skipped:
+            if self.c_prev is not None:
+                self.travelled += float(np.linalg.norm(up.pose.C - self.c_prev))
+            self.c_prev = up.pose.C.copy()
+            self.t_first = up.t if math.isnan(self.t_first) else self.t_first
+            self.t_last = up.t
+        if up.is_sample:
+            self._sample(i, up)
+
+    def _sample(self, i: int, up: Update) -> None:
+        r = _iteration_row(up, self.pipe, self.lo, self.hi, self.centres)
+        self.rows.append(r)
+        self.last = up
+        d = r["dist_nearest_cloud_m"]
+        while self.pending and math.isfinite(d) and d <= self.pending[0]:
+            target = self.pending.pop(0)
+            if d > target - SNAPSHOT_TOLERANCE_M:  # a target the clip starts inside is left out
+                self.snaps.append(_snapshot(self.pipe, up, f"{d / 1000:.1f} km", d))
+        if r["occupied_cells"] > self.peak_cells:
+            self.peak_cells, self.peak = (
+                r["occupied_cells"],
+                _snapshot(self.pipe, up, "most occupied cells", d),
+            )
+        while self.thirds and i >= self.thirds[0]:
+            self.thirds.pop(0)
+            self.snaps.append(_snapshot(self.pipe, up, f"t = {up.t:.0f} s", d))
+
+    def finish(self) -> list[dict[str, np.ndarray]]:
+        """The snapshots, with the fullest one and the last one added."""
+        if self.peak is not None:
+            self.snaps.append(self.peak)
+        if self.last is not None:
+            self.snaps.append(
+                _snapshot(self.pipe, self.last, "end", self.rows[-1]["dist_nearest_cloud_m"])
+            )
+        return self.snaps
+
+    def speed_ms(self) -> float:
+        """Mean speed over the clip, m/s."""
+        return (
+            self.travelled / (self.t_last - self.t_first)
+            if self.t_last > self.t_first
+            else math.nan
+        )
+
+
+def _metrics(
+    rows: list[dict], frames: int, skipped: dict[str, int], speed_ms: float, has_truth: bool
+) -> dict:
+    it = np.array([r["iteration_ms"] for r in rows], float)
+    times = np.array([r["t"] for r in rows], float)
+    gap_ms = float(np.median(np.diff(times)) * 1e3) if len(times) > 1 else math.nan
+    speed_kt = speed_ms / KNOT_MS if math.isfinite(speed_ms) else math.nan
+    crit = critical_distance(speed_kt, legal_distance_m=0.0) if math.isfinite(speed_kt) else None
+    crit_legal = (
+        critical_distance(speed_kt, legal_distance_m=1500.0) if math.isfinite(speed_kt) else None
+    )
+    m = {
+        "frames": frames,
+        "frames_skipped": sum(skipped.values()),
+        "frames_skipped_metadata": skipped["metadata"],
+        "frames_skipped_image": skipped["frame"],
+        "sample_frames": len(rows),
+        "iteration_ms_median": float(np.median(it)) if len(it) else None,
+        "iteration_ms_p95": float(np.percentile(it, 95)) if len(it) else None,
+        "sample_interval_ms_median": gap_ms,
+        "realtime_factor": float(np.median(it)) / gap_ms
+        if len(it) and math.isfinite(gap_ms)
+        else None,
+        "peak_rss_mb": peak_rss_mb(),
+        "speed_kt": speed_kt,
+        "critical_distance_m": crit,
+        "critical_distance_legal_m": crit_legal,
+        "has_truth": has_truth,
+    }
+    if has_truth:
+        m.update(estimation_summary(rows, crit))
+    else:
+        m.update(estimation_summary([], None))
+    return m
+
+
+def _write(
+    out: Path,
+    config: PipelineConfig,
+    rows: list[dict],
+    metrics: dict,
+    pipe: Pipeline,
+    snaps: list[dict[str, np.ndarray]],
+    truth_boxes: tuple[np.ndarray, np.ndarray] | None,
+) -> None:
+    write_text_atomic(out / CONFIG_FILE, dump_config(config))
+    write_text_atomic(out / ITERATIONS_FILE, iterations_csv_text(rows))
+    arrays: dict[str, np.ndarray] = {
+        "cell_m": np.array(config.grid.cell_m),
+        "occupied_threshold": np.array(config.grid.occupied),
+        "keys3d": pipe.grid3d.keys,
+        "p3d": pipe.grid3d.p,
+        "keys2d": pipe.grid2d.keys,
+        "p2d": pipe.grid2d.p,
+        "n_snapshots": np.array(len(snaps)),
+    }
+    for i, s in enumerate(snaps):
+        arrays.update({f"snap{i}_{k}": v for k, v in s.items()})
+    if truth_boxes is not None:
+        arrays["truth_lo"], arrays["truth_hi"] = truth_boxes
+    write_npz_atomic(out / GRID_FILE, arrays)
+    tmp_bt, tmp_ot = out / f".{OCTOMAP_BT}.tmp", out / f".{OCTOMAP_OT}.tmp"
+    if write_octomap(pipe.grid3d.keys, pipe.grid3d.p, config.grid.cell_m, str(tmp_bt), str(tmp_ot)):
+        os.replace(tmp_bt, out / OCTOMAP_BT)
+        os.replace(tmp_ot, out / OCTOMAP_OT)
+    write_metrics_json(out / METRICS_FILE, metrics)

@@ -1,0 +1,166 @@
+"""N-view linear triangulation with optional Gauss–Newton refinement (paper section 2.3.5).
+
+Written in numpy because OpenCV's ``cv2.triangulatePoints`` handles only two views and its
+N-view ``cv2.sfm`` module is contrib-only (DESIGN.md "Dependency facts"); the tests hold the
+two-view case to ``cv2.triangulatePoints`` and to ``kornia.geometry.epipolar``. The linear
+method is the homogeneous DLT of Hartley & Zisserman, *Multiple View Geometry*, 2nd ed., 12.2,
+solved for all points at once with a batched SVD.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from skysense.core.checks import check_shape
+from skysense.geometry.camera import Camera
+from skysense.geometry.pose import Pose
+
+
+def triangulate_dlt(P: np.ndarray, x: np.ndarray, normalize_rows: bool = False) -> np.ndarray:
+    """Triangulate points seen in V views by the homogeneous linear method.
+
+    Args:
+        P: (V, 3, 4) projection matrices of the undistorted pinhole.
+        x: (V, N, 2) undistorted pixel positions of N points in the V views.
+        normalize_rows: scale every equation to unit length. Off by default: the raw
+            equations weigh each view by the point's depth in it, which for clouds seen from
+            nearly one place is the better weighting (and exactly ``cv2.triangulatePoints``'s).
+
+    Returns:
+        (N, 3) points in the frame of ``P``; NaN where the solution lies at infinity.
+    """
+    P = check_shape(np.asarray(P, np.float64), ["V", 3, 4], "P")
+    x = check_shape(np.asarray(x, np.float64), [P.shape[0], "N", 2], "x")
+    _v, n = x.shape[:2]
+    if n == 0:
+        return np.zeros((0, 3))
+    # Each view adds two rows u·P3 − P1 and v·P3 − P2 (H&Z eq. 12.2).
+    rows_u = x[:, :, 0, None] * P[:, None, 2, :] - P[:, None, 0, :]  # (V, N, 4)
+    rows_v = x[:, :, 1, None] * P[:, None, 2, :] - P[:, None, 1, :]
+    a = np.concatenate([rows_u, rows_v], axis=0).transpose(1, 0, 2)  # (N, 2V, 4)
+    if normalize_rows:
+        a = a / np.maximum(np.linalg.norm(a, axis=2, keepdims=True), 1e-300)
+    _, _, vt = np.linalg.svd(a)
+    xh = vt[:, -1, :]
+    w = xh[:, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = xh[:, :3] / w[:, None]
+    out[np.abs(w) < 1e-12] = np.nan
+    return out
+
+
+def project_points(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project (N, 3) points through (V, 3, 4) matrices: pixels (V, N, 2) and depths (V, N)."""
+    xh = np.einsum("vij,nj->vni", P[:, :, :3], X) + P[:, None, :, 3]
+    depth = xh[..., 2]
+    safe = np.where(np.abs(depth) > 1e-12, depth, 1e-12)
+    return xh[..., :2] / safe[..., None], depth
+
+
+def reprojection_errors(P: np.ndarray, x: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Pixel distance (V, N) between each observation and its point's projection."""
+    uv, _ = project_points(P, X)
+    return np.linalg.norm(uv - x, axis=2)
+
+
+def refine_points(P: np.ndarray, x: np.ndarray, X: np.ndarray, iterations: int = 5) -> np.ndarray:
+    """Minimise each point's summed squared reprojection error by damped Gauss–Newton.
+
+    The linear solution minimises an algebraic error; this step minimises the geometric one
+    (H&Z 12.5), point by point, keeping a step only where it lowers the error.
+
+    Args:
+        P: (V, 3, 4) projection matrices.
+        x: (V, N, 2) observations.
+        X: (N, 3) starting points (the DLT result).
+        iterations: Gauss–Newton steps.
+
+    Returns:
+        (N, 3) refined points (unchanged where a point is not finite).
+    """
+    X = np.array(X, np.float64)
+    ok = np.all(np.isfinite(X), axis=1)
+    if not ok.any():
+        return X
+    Pm, xm, Xm = P, x[:, ok], X[ok]
+    lam = np.full(len(Xm), 1e-3)
+
+    def cost(pts: np.ndarray) -> np.ndarray:
+        return np.sum(reprojection_errors(Pm, xm, pts) ** 2, axis=0)
+
+    c = cost(Xm)
+    for _ in range(iterations):
+        xh = np.einsum("vij,nj->vni", Pm[:, :, :3], Xm) + Pm[:, None, :, 3]  # (V, N, 3)
+        z = np.where(np.abs(xh[..., 2]) > 1e-12, xh[..., 2], 1e-12)
+        r = xh[..., :2] / z[..., None] - xm  # (V, N, 2)
+        # d(u)/dX = (P0 z − xh0 P2) / z², likewise for v.
+        j_u = (Pm[:, None, 0, :3] * z[..., None] - xh[..., 0, None] * Pm[:, None, 2, :3]) / (z**2)[
+            ..., None
+        ]
+        j_v = (Pm[:, None, 1, :3] * z[..., None] - xh[..., 1, None] * Pm[:, None, 2, :3]) / (z**2)[
+            ..., None
+        ]
+        jac = np.concatenate([j_u, j_v], axis=0).transpose(1, 0, 2)  # (N, 2V, 3)
+        res = np.concatenate([r[..., 0], r[..., 1]], axis=0).T  # (N, 2V)
+        jtj = np.einsum("nki,nkj->nij", jac, jac)
+        jtr = np.einsum("nki,nk->ni", jac, res)
+        diag = np.einsum("nii->ni", jtj)
+        damped = jtj + (lam[:, None] * (diag + 1e-12))[:, :, None] * np.eye(3)
+        try:
+            step = np.linalg.solve(damped, -jtr[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            break
+        cand = Xm + step
+        c_new = cost(cand)
+        better = np.isfinite(c_new) & (c_new < c)
+        Xm = np.where(better[:, None], cand, Xm)
+        c = np.where(better, c_new, c)
+        lam = np.where(better, lam * 0.3, lam * 10.0)
+    X[ok] = Xm
+    return X
+
+
+def triangulation_angles(centres: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """The widest angle (N,) in degrees between the rays from any two camera centres to a point.
+
+    Near the focus of expansion the rays stay almost parallel whatever the baseline, which is
+    why such points triangulate badly (paper section 4.2).
+    """
+    d = X[:, None, :] - np.asarray(centres)[None, :, :]  # (N, V, 3)
+    d = d / np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-12)
+    cos = np.einsum("nai,nbi->nab", d, d)
+    return np.degrees(np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0)))
+
+
+def view_matrices(
+    poses: Sequence[Pose], camera: Camera, reference: Pose | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Projection matrices for a track's views, in a frame chosen for conditioning.
+
+    Args:
+        poses: the views' camera poses (absolute, NED).
+        camera: the intrinsics (distortion is removed from the observations beforehand).
+        reference: ``None`` for absolute poses (the frame is NED shifted to the views' mean
+            centre); otherwise the paper's setting, poses relative to this reference camera
+            (the frame is the reference camera's).
+
+    Returns:
+        P (V, 3, 4), and the rotation (3, 3) and offset (3,) that map points of that frame
+        back to NED: ``X_ned = X @ R.T + offset``.
+    """
+    R_cn = np.stack([p.R_cn for p in poses])
+    C = np.stack([p.C for p in poses])
+    if reference is None:
+        c0 = C.mean(axis=0)
+        t = -np.einsum("vij,vj->vi", R_cn, C - c0)
+        rot, off = np.eye(3), c0
+        R_loc = R_cn
+    else:
+        # x_c = R_cn,k (R_nc,0 X0 + C0 − C_k): relative rotation and translation per view.
+        R_loc = R_cn @ reference.R_nc
+        t = -np.einsum("vij,vj->vi", R_cn, C - reference.C)
+        rot, off = reference.R_nc, reference.C
+    P = camera.K[None] @ np.concatenate([R_loc, t[:, :, None]], axis=2)
+    return P, rot, off

@@ -1,0 +1,335 @@
+"""The pipeline end to end on a synthetic clip: world-fixed textured clouds, a moving camera.
+
+The scene here is deliberately not skysense's renderer (nothing in the pipeline may depend on
+how that draws clouds): clouds are heaps of bright discs fixed in the world, inside known
+truth boxes, drawn far to near over a sky gradient; masks are the discs' union.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from skysense.formats import ClipInfo, TruthCloud, meta_csv_text, read_clip, write_clip_header
+from skysense.geometry import Camera, GeoOrigin, Pose, ned_to_geodetic
+from skysense.inference.config import load_pipeline_config
+from skysense.inference.pipeline import Pipeline
+
+ORIGIN = GeoOrigin(47.95, 11.60, 1500.0)
+CLOUDS = (
+    TruthCloud("big", (9000.0, -900.0, -200.0), (2000.0, 2000.0, 1000.0)),
+    TruthCloud("small", (11500.0, 1400.0, 100.0), (1000.0, 1000.0, 1300.0)),
+)
+
+
+def make_clip(
+    root: Path,
+    frames: int = 60,
+    speed_ms: float = 128.6,
+    fps: float = 10.0,
+    size=(800, 600),
+    clouds=CLOUDS,
+    seed: int = 0,
+    masks: bool = True,
+    truth: bool = True,
+) -> Path:
+    """Write a clip in DESIGN.md's format: frames, masks, meta.csv, clip.yaml, truth.yaml."""
+    rng = np.random.default_rng(seed)
+    cam = Camera.from_fov(size[0], size[1], 60.0, 45.0)
+    puffs = []
+    for c in clouds:
+        lo, hi = np.asarray(c.lo), np.asarray(c.hi)
+        n = int(2500 * np.prod(np.asarray(c.size_ned)) / 4e9) + 300
+        centre = lo + rng.uniform(0, 1, (n, 3)) * (hi - lo)
+        radius = rng.uniform(40, 110, n)
+        # keep every disc inside its box so the truth holds the whole cloud
+        centre = np.clip(centre, lo + radius[:, None], hi - radius[:, None])
+        shade = rng.uniform(150, 255, n)
+        puffs.append(np.concatenate([centre, radius[:, None], shade[:, None]], axis=1))
+    puffs_a = np.concatenate(puffs) if puffs else np.zeros((0, 5))
+    (root / "frames").mkdir(parents=True, exist_ok=True)
+    if masks:
+        (root / "masks").mkdir(exist_ok=True)
+    rows = []
+    sky = np.linspace(170, 90, size[1])[:, None].repeat(size[0], 1).astype(np.uint8)
+    for i in range(frames):
+        t = i / fps
+        pos = np.array([speed_ms * t, 0.0, 0.0])
+        pose = Pose.from_attitude(pos, 0.0, 0.0, 0.0, tilt=3.0)
+        img = cv2.merge([sky, sky, sky])
+        mask = np.zeros(size[::-1], np.uint8)
+        if len(puffs_a):
+            cam_pts = pose.to_camera(puffs_a[:, :3])
+            uv, front = cam.project(cam_pts)
+            r_px = puffs_a[:, 3] * cam.fx / np.maximum(cam_pts[:, 2], 1.0)
+            order = np.argsort(-cam_pts[:, 2])
+            for j in order:
+                if not front[j] or r_px[j] < 0.7:
+                    continue
+                x, y = uv[j]
+                if x < -r_px[j] or x > size[0] + r_px[j] or y < -r_px[j] or y > size[1] + r_px[j]:
+                    continue
+                ctr = (round(x * 16), round(y * 16))
+                rad = round(r_px[j] * 16)
+                v = int(puffs_a[j, 4])
+                cv2.circle(img, ctr, rad, (v, v, v), -1, cv2.LINE_AA, 4)
+                cv2.circle(mask, ctr, rad, 255, -1, cv2.LINE_8, 4)
+        cv2.imwrite(str(root / "frames" / f"{i:06d}.png"), img)
+        if masks:
+            cv2.imwrite(str(root / "masks" / f"{i:06d}.png"), mask)
+        lat, lon, alt = (float(v) for v in ned_to_geodetic(pos, ORIGIN))
+        rows.append(
+            {
+                "frame": i,
+                "t": t,
+                "lat": lat,
+                "lon": lon,
+                "alt": alt,
+                "roll": 0.0,
+                "pitch": 0.0,
+                "yaw": 0.0,
+                "pan": 0.0,
+                "tilt": 3.0,
+                "gimbal_roll": 0.0,
+            }
+        )
+    info = ClipInfo(fps=fps, camera=cam, origin=ORIGIN)
+    write_clip_header(root, info, list(clouds) if truth else None)
+    (root / "meta.csv").write_text(meta_csv_text(rows))
+    return root
+
+
+@pytest.fixture(scope="module")
+def clip_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_clip(tmp_path_factory.mktemp("synthclip"))
+
+
+def test_pipeline_places_points_in_the_truth_boxes(clip_dir: Path) -> None:
+    clip = read_clip(clip_dir)
+    cfg = load_pipeline_config("paper", overrides={"sampling.baseline_m": 50.0})
+    pipe = Pipeline(
+        cfg, None, clip.info.camera, origin=clip.info.origin, rng=np.random.default_rng(0)
+    )
+    pts, samples = [], 0
+    for row in clip.meta:
+        f = int(row["frame"])
+        if pipe.wants_frame(row):
+            img = cv2.imread(str(clip.frame_path(f)))
+            mask = cv2.imread(str(clip.mask_path(f)), cv2.IMREAD_GRAYSCALE) > 0
+            up = pipe.step(img, row, mask)
+            assert up.is_sample
+            samples += 1
+            pts.append(up.points)
+        else:
+            assert not pipe.step(None, row).is_sample
+    assert samples >= 10
+    allp = np.concatenate(pts)
+    assert len(allp) > 200
+    lo = np.stack([c.lo for c in CLOUDS]) - 300.0
+    hi = np.stack([c.hi for c in CLOUDS]) + 300.0
+    inside = np.any(np.all((allp[:, None] >= lo) & (allp[:, None] <= hi), axis=2), axis=1)
+    assert inside.mean() > 0.8, inside.mean()
+    occ, _ = pipe.grid3d.occupied()
+    assert len(occ) > 0
+    assert math.isfinite(pipe.grid3d.p.sum())
+
+
+# --- the run folder, the command and bad input --------------------------------------------
+
+RUN_FILES = (
+    "config.yaml",
+    "iterations.csv",
+    "metrics.json",
+    "grid.npz",
+    "grid.bt",
+    "grid.ot",
+    "report.html",
+)
+
+
+@pytest.fixture(scope="module")
+def run_dir(clip_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from skysense.cli import main
+
+    out = tmp_path_factory.mktemp("run") / "r"
+    code = main(
+        [
+            "run",
+            "--clip",
+            str(clip_dir),
+            "--mask-source",
+            "truth",
+            "--config",
+            "default",
+            "--baseline-m",
+            "50",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    return out
+
+
+def test_run_folder_has_every_file_column_and_key(run_dir: Path) -> None:
+    import json
+
+    from skysense.formats.run import ITERATION_COLUMNS, METRICS_KEYS, read_iterations_csv
+
+    for name in RUN_FILES:
+        assert (run_dir / name).is_file(), name
+    rows = read_iterations_csv(run_dir / "iterations.csv")
+    assert set(ITERATION_COLUMNS) <= set(rows[0])
+    m = json.loads((run_dir / "metrics.json").read_text())
+    assert set(METRICS_KEYS) <= set(m)
+    assert m["frames"] == 60 and m["frames_skipped"] == 0 and m["sample_frames"] == len(rows) >= 10
+    assert m["critical_distance_m"] == pytest.approx(3671, abs=5)  # 250 kt, no legal distance
+    assert m["first_inside_m"] is not None and m["first_inside_m"] > 8000
+    # occupied cells appear inside the truth volumes, and mostly there
+    inside = sum(r["inside_cells"] for r in rows)
+    outside = sum(r["outside_cells"] for r in rows)
+    assert inside > 0 and inside > 3 * outside
+    assert all(r["iteration_ms"] > 0 for r in rows)
+    pngs = sorted(p.name for p in (run_dir / "plots").glob("*.png"))
+    assert len(pngs) == 6
+    page = (run_dir / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 6 and "http" not in page
+
+
+def test_report_rebuilds_from_the_files(run_dir: Path) -> None:
+    from skysense.cli import main
+
+    (run_dir / "report.html").unlink()
+    for p in (run_dir / "plots").glob("*.png"):
+        p.unlink()
+    assert main(["report", str(run_dir)]) == 0
+    assert (run_dir / "report.html").stat().st_size > 10000
+    assert len(list((run_dir / "plots").glob("*.png"))) == 6
+
+
+def test_bad_frames_and_rows_are_skipped_and_counted(tmp_path: Path) -> None:
+    import json
+
+    from skysense.cli import main
+
+    clip = make_clip(tmp_path / "c", frames=16, size=(320, 240))
+    (clip / "frames" / "000004.png").unlink()  # missing (a sample frame at 50 m baseline)
+    (clip / "frames" / "000009.png").write_bytes(b"not a png")  # unreadable
+    lines = (clip / "meta.csv").read_text().splitlines()
+    cells = lines[12].split(",")
+    cells[4] = "nan"  # frame 11's altitude
+    lines[12] = ",".join(cells)
+    (clip / "meta.csv").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "run"
+    assert (
+        main(
+            [
+                "run",
+                "--clip",
+                str(clip),
+                "--mask-source",
+                "truth",
+                "--config",
+                "paper",
+                "--baseline-m",
+                "50",
+                "--out",
+                str(out),
+                "--no-report",
+            ]
+        )
+        == 0
+    )
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["frames"] == 16 and m["frames_skipped"] == 3
+    assert m["frames_skipped_metadata"] == 1 and m["frames_skipped_image"] == 2
+
+
+def test_clip_without_truth_or_masks_runs_and_one_without_clouds_gives_an_empty_grid(
+    tmp_path: Path,
+) -> None:
+    import json
+
+    from skysense.cli import main
+
+    clip = make_clip(tmp_path / "c", frames=12, size=(320, 240), masks=False, truth=False)
+    out = tmp_path / "run"
+    assert (
+        main(
+            [
+                "run",
+                "--clip",
+                str(clip),
+                "--model",
+                "classical",
+                "--baseline-m",
+                "50",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["first_inside_m"] is None and m["inside_share_lt7km"] is None and m["margin_m"] is None
+    assert (out / "report.html").is_file()
+    # --mask-source truth without masks/ is one clear error before the run
+    assert (
+        main(["run", "--clip", str(clip), "--mask-source", "truth", "--out", str(tmp_path / "r2")])
+        == 1
+    )
+    assert not (tmp_path / "r2" / "metrics.json").exists()
+    empty = make_clip(tmp_path / "e", frames=12, size=(320, 240), clouds=())
+    out = tmp_path / "run_e"
+    assert (
+        main(
+            [
+                "run",
+                "--clip",
+                str(empty),
+                "--mask-source",
+                "truth",
+                "--baseline-m",
+                "50",
+                "--out",
+                str(out),
+                "--no-report",
+            ]
+        )
+        == 0
+    )
+    m = json.loads((out / "metrics.json").read_text())
+    g = np.load(out / "grid.npz")
+    assert len(g["keys3d"]) == 0 and m["sample_frames"] > 0
+
+
+def test_backward_time_and_missing_intrinsics_fail_before_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from skysense.cli import main
+
+    clip = make_clip(tmp_path / "c", frames=6, size=(160, 120))
+    lines = (clip / "meta.csv").read_text().splitlines()
+    a, b = lines[3].split(","), lines[4].split(",")
+    a[1], b[1] = b[1], a[1]
+    lines[3], lines[4] = ",".join(a), ",".join(b)
+    (clip / "meta.csv").write_text("\n".join(lines) + "\n")
+    assert (
+        main(["run", "--clip", str(clip), "--mask-source", "truth", "--out", str(tmp_path / "r")])
+        == 1
+    )
+    err = capsys.readouterr().err
+    assert "meta.csv" in err and "increase" in err and len(err.strip().splitlines()) == 1
+    clip2 = make_clip(tmp_path / "c2", frames=3, size=(160, 120))
+    text = (clip2 / "clip.yaml").read_text()
+    (clip2 / "clip.yaml").write_text(text.replace("camera:", "camera_gone:"))
+    assert (
+        main(["run", "--clip", str(clip2), "--mask-source", "truth", "--out", str(tmp_path / "r2")])
+        == 1
+    )
+    assert "intrinsics" in capsys.readouterr().err
+    assert not (tmp_path / "r" / "metrics.json").exists()

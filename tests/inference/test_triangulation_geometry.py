@@ -1,0 +1,144 @@
+"""Triangulation and homography against known scenes, OpenCV and kornia."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from skysense.geometry import Camera, Pose
+from skysense.inference.filters import fit_homography
+from skysense.inference.triangulation import (
+    project_points,
+    refine_points,
+    reprojection_errors,
+    triangulate_dlt,
+    triangulation_angles,
+    view_matrices,
+)
+
+CAM = Camera.from_fov(800, 600, 60.0, 45.0)
+
+
+def _scene(
+    rng: np.random.Generator,
+    n: int = 200,
+    views: int = 5,
+    baseline: float = 200.0,
+    dist: float = 10000.0,
+) -> tuple[list[Pose], np.ndarray]:
+    """Cameras flying north at 1500 m, looking ahead; points about ``dist`` ahead."""
+    poses = [
+        Pose.from_attitude(np.array([i * baseline, 0.0, -1500.0]), 0.0, 0.0, 0.0, tilt=2.0)
+        for i in range(views)
+    ]
+    pts = np.stack(
+        [
+            rng.uniform(dist - 1000, dist + 1000, n),
+            rng.uniform(-3000, 3000, n),
+            rng.uniform(-2500, -1000, n),
+        ],
+        axis=1,
+    )
+    return poses, pts
+
+
+def _observe(poses: list[Pose], pts: np.ndarray) -> np.ndarray:
+    return np.stack([p.project(CAM, pts)[0] for p in poses])
+
+
+@pytest.mark.parametrize("absolute", [True, False], ids=["absolute", "relative"])
+def test_exact_projections_recover_points_at_10km(absolute: bool) -> None:
+    rng = np.random.default_rng(1)
+    poses, pts = _scene(rng)
+    obs = _observe(poses, pts)
+    P, rot, off = view_matrices(poses, CAM, None if absolute else poses[0])
+    X = triangulate_dlt(P, obs) @ rot.T + off
+    err = np.linalg.norm(X - pts, axis=1)
+    assert err.max() < 1.0, err.max()
+
+
+def test_refinement_lowers_reprojection_error_on_noisy_views() -> None:
+    rng = np.random.default_rng(2)
+    poses, pts = _scene(rng, views=6, dist=4000.0)
+    obs = _observe(poses, pts) + rng.normal(0, 0.5, (6, len(pts), 2))
+    P, rot, off = view_matrices(poses, CAM, None)
+    x0 = triangulate_dlt(P, obs)
+    x1 = refine_points(P, obs, x0, iterations=10)
+    e0 = (reprojection_errors(P, obs, x0) ** 2).sum(axis=0)
+    e1 = (reprojection_errors(P, obs, x1) ** 2).sum(axis=0)
+    assert np.all(e1 <= e0 + 1e-9)
+    assert e1.mean() < e0.mean()
+    # and the refined points are no farther from the truth on average
+    d0 = np.median(np.linalg.norm(x0 @ rot.T + off - pts, axis=1))
+    d1 = np.median(np.linalg.norm(x1 @ rot.T + off - pts, axis=1))
+    assert d1 <= d0 * 1.05
+
+
+def test_two_view_dlt_matches_cv2_triangulate_points() -> None:
+    rng = np.random.default_rng(3)
+    poses, pts = _scene(rng, views=2, baseline=300.0, dist=5000.0)
+    obs = _observe(poses, pts) + rng.normal(0, 0.5, (2, len(pts), 2))
+    P, _, off = view_matrices(poses, CAM, None)
+    xh = cv2.triangulatePoints(P[0], P[1], obs[0].T.copy(), obs[1].T.copy())
+    theirs = (xh[:3] / xh[3]).T
+    # OpenCV weights the equations as they come: the same linear solution, to float precision.
+    ours = triangulate_dlt(P, obs)
+    rel = np.linalg.norm(ours - theirs, axis=1) / np.linalg.norm(theirs, axis=1)
+    assert rel.max() < 1e-6
+    # and both sit where the noise allows: 0.5 px over 300 m at 5 km is a few hundred metres
+    assert np.median(np.linalg.norm(ours + off - pts, axis=1)) < 400.0
+
+
+def test_two_view_dlt_matches_kornia() -> None:
+    torch = pytest.importorskip("torch")
+    kg = pytest.importorskip("kornia.geometry.epipolar")
+    rng = np.random.default_rng(4)
+    poses, pts = _scene(rng, views=2, baseline=300.0, dist=5000.0)
+    obs = _observe(poses, pts)
+    P, _, _ = view_matrices(poses, CAM, None)
+    ours = triangulate_dlt(P, obs)
+    theirs = kg.triangulate_points(
+        torch.from_numpy(P[0]),
+        torch.from_numpy(P[1]),
+        torch.from_numpy(obs[0]),
+        torch.from_numpy(obs[1]),
+    ).numpy()
+    assert np.linalg.norm(ours - theirs, axis=1).max() < 1.0
+
+
+def test_points_behind_and_angles() -> None:
+    rng = np.random.default_rng(5)
+    poses, pts = _scene(rng, n=20)
+    P, rot, off = view_matrices(poses, CAM, None)
+    local = (pts - off) @ rot
+    _, depth = project_points(P, local)
+    assert np.all(depth > 0)
+    ang = triangulation_angles(np.stack([p.C for p in poses]), pts)
+    # 800 m of baseline seen from about 10 km: a few degrees at most, never zero
+    assert np.all(ang > 0) and np.all(ang < 6)
+    # a point straight ahead on the flight line (the focus of expansion) has no angle at all
+    foe = np.array([[20000.0, 0.0, -1500.0]])
+    assert triangulation_angles(np.stack([p.C for p in poses]), foe)[0] < 1e-3
+
+
+def test_homography_matches_kornia_dlt_on_inliers() -> None:
+    torch = pytest.importorskip("torch")
+    kh = pytest.importorskip("kornia.geometry.homography")
+    rng = np.random.default_rng(6)
+    h_true = np.array([[1.02, 0.01, 5.0], [-0.01, 0.99, -3.0], [1e-5, -2e-5, 1.0]])
+    a = rng.uniform(0, 800, (300, 2))
+    ah = np.concatenate([a, np.ones((300, 1))], axis=1) @ h_true.T
+    b = ah[:, :2] / ah[:, 2:] + rng.normal(0, 0.3, (300, 2))
+    b[:30] += rng.uniform(40, 80, (30, 2))  # planted mismatches
+    h, inl = fit_homography(a, b, 3.0, np.random.default_rng(0))
+    assert not inl[:30].any() and inl[30:].mean() > 0.97
+    hk = kh.find_homography_dlt(
+        torch.from_numpy(a[inl][None]), torch.from_numpy(b[inl][None])
+    ).numpy()[0]
+    hk = hk / hk[2, 2]
+    grid = rng.uniform(0, 800, (50, 2))
+    g = np.concatenate([grid, np.ones((50, 1))], axis=1)
+    ours = g @ (h / h[2, 2]).T
+    kor = g @ hk.T
+    assert np.abs(ours[:, :2] / ours[:, 2:] - kor[:, :2] / kor[:, 2:]).max() < 0.5
