@@ -179,3 +179,19 @@ def test_import_stays_light():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_no_instances_and_pickled_copies_behave_the_same():
+    import pickle
+
+    aug = build_augmenter(load_augment_config())
+    copy = pickle.loads(pickle.dumps(aug))  # what a DataLoader worker gets
+    empty = Sample(
+        image=np.full((40, 50), 90, np.uint8),
+        masks=np.zeros((0, 40, 50), bool),
+        polygons=[],
+        classes=np.zeros(0, np.int64),
+    )
+    a, b = aug(empty, np.random.default_rng(1)), copy(empty, np.random.default_rng(1))
+    assert a.masks.shape == (0, 40, 50) and a.classes.shape == (0,) and a.image.shape == (40, 50)
+    assert np.array_equal(a.image, b.image)

@@ -83,3 +83,17 @@ def test_zero_one_masks_give_instances_and_bad_files_fail_loudly(toy):
     with pytest.raises(DataError, match=f"{img.name}: empty file"):
         open_dataset(toy, "val")[1]
     assert any(p.file == img and "empty file" in p.message for p in check_dataset(toy))
+
+
+def test_non_utf8_label_and_yaml_are_clear_errors(toy):
+    from skysense.datasets.dsyaml import read_dataset_yaml
+    from skysense.datasets.labels import read_label_file
+
+    lab = sorted((toy / "train" / "labels").iterdir())[0]
+    lab.write_bytes(b"0 0.1 0.1 0.2 0.1 0.2 0.2\n\xff\xfe junk\n")
+    with pytest.raises(DataError, match=f"{lab.name}: not a UTF-8 text file"):
+        read_label_file(lab)
+    assert any(p.file == lab and "UTF-8" in p.message for p in check_dataset(toy))
+    (toy / "dataset.yaml").write_bytes(b"names: [\xff]\n")
+    with pytest.raises(DataError, match=r"dataset\.yaml: not a UTF-8"):
+        read_dataset_yaml(toy / "dataset.yaml")
