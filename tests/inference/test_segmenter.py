@@ -149,8 +149,8 @@ def test_batches_equal_single_calls(model_dir, raw_model) -> None:
             np.zeros((100, 40), np.uint8)]
     static2 = write_fixed_output_model(model_dir / "b2.onnx", raw_rows(), protos(),
                                        input_shape=(2, 3, 64, 64), metadata=dict(META, batch=2))
-    for path in (raw_model, static2):
-        seg = Segmenter(path)
+    for path, kwargs in ((raw_model, {}), (raw_model, {"max_batch": 2}), (static2, {})):
+        seg = Segmenter(path, **kwargs)
         batch = seg(imgs)
         assert isinstance(batch, list) and len(batch) == 3
         for img, got in zip(imgs, batch, strict=True):

@@ -81,6 +81,7 @@ class Segmenter:
         imgsz: network input (height, width) or one int, for graphs with dynamic height/width;
             default: the metadata's ``imgsz``, else 640. Ignored for static graphs.
         providers: onnxruntime execution providers (default CPU).
+        max_batch: images per run for graphs with a dynamic batch axis.
 
     Raises:
         ModelFormatError: see the module docstring.
@@ -95,11 +96,12 @@ class Segmenter:
                  max_det: int = 300, threads: int | None = None, agnostic: bool = False,
                  multi_label: bool = False, classes: Sequence[int] | None = None,
                  imgsz: int | tuple[int, int] | None = None,
-                 providers: Sequence[str] | None = None) -> None:
+                 providers: Sequence[str] | None = None, max_batch: int = 16) -> None:
         self.path = Path(model_path)
         self.conf, self.iou, self.max_det = float(conf), float(iou), int(max_det)
         self.agnostic, self.multi_label = bool(agnostic), bool(multi_label)
         self.classes = None if classes is None else tuple(int(c) for c in classes)
+        self.max_batch = max(1, int(max_batch))
         self._session = self._open(threads, providers)
         self.metadata: ModelMetadata = parse_metadata(
             self._session.get_modelmeta().custom_metadata_map)
@@ -217,7 +219,7 @@ class Segmenter:
         batch's run time divided by the images in it.
         """
         results: list[Segmentation] = []
-        step = self.batch or max(1, len(images))
+        step = self.batch or self.max_batch
         for s in range(0, len(images), step):
             results.extend(self._run_chunk(list(images[s:s + step])))
         return results
