@@ -19,6 +19,7 @@ from skysense.core.errors import SkysenseError
 COMMANDS: dict[str, str] = {
     "run": "skysense.commands.run:run",
     "report": "skysense.commands.report:report",
+    "train": "skysense.commands.train:train",
     "data": "skysense.commands.data:data",
     "eval": "skysense.commands.eval:eval_cmd",
     "export": "skysense.commands.export:export",

@@ -1,0 +1,181 @@
+"""Training and model configuration: one frozen dataclass each, loaded with core.config.
+
+``ModelConfig`` is what a checkpoint stores to rebuild its network; ``TrainConfig`` is the
+recipe (``configs/train/*.yaml``). ``nc`` and ``in_channels`` of a model come from the
+dataset at training time (``ModelConfig.for_data``), so one model yaml serves RGB and
+grayscale datasets alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from skysense.core.config import load_config, parse_config
+from skysense.core.errors import ConfigError
+
+#: Where the repository's ``configs/`` lives (for model names such as ``"n"``).
+CONFIG_ROOT = Path(__file__).resolve().parents[3] / "configs"
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """The network: an smp encoder, a light PAN neck and a YOLOv8-seg head.
+
+    Attributes:
+        arch: key of ``skysense.training.model.MODELS``.
+        encoder: a segmentation-models-pytorch encoder name (weights are never downloaded).
+        neck_channels: widths of the neck's P3, P4, P5 outputs (strides 8, 16, 32).
+        proto_channels: hidden width of the prototype branch (Ultralytics' ``npr``).
+        reg_max: DFL bins per box side (16 as YOLOv8).
+        num_masks: mask coefficients / prototypes per anchor (32 as YOLOv8).
+        nc: number of classes (filled from the dataset).
+        in_channels: 1 (grayscale) or 3 (RGB), filled from the dataset.
+    """
+
+    arch: str = "yoloseg"
+    encoder: str = "tu-mobilenetv4_conv_small"
+    neck_channels: tuple[int, int, int] = (64, 96, 128)
+    proto_channels: int = 64
+    reg_max: int = 16
+    num_masks: int = 32
+    nc: int = 1
+    in_channels: int = 3
+
+    def __post_init__(self) -> None:
+        if self.in_channels not in (1, 3):
+            raise ConfigError(f"in_channels must be 1 or 3, got {self.in_channels}")
+        if self.nc < 1:
+            raise ConfigError(f"nc must be at least 1, got {self.nc}")
+        if self.reg_max < 2 or self.num_masks < 1 or self.proto_channels < 8:
+            raise ConfigError("reg_max must be >= 2, num_masks >= 1, proto_channels >= 8")
+
+    def for_data(self, nc: int, in_channels: int) -> ModelConfig:
+        """The same network sized for a dataset's classes and channels."""
+        return dataclasses.replace(self, nc=int(nc), in_channels=int(in_channels))
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """YOLOv8-seg's loss gains and assigner settings (``cfg/default.yaml``, ``utils/tal.py``)."""
+
+    box: float = 7.5
+    cls: float = 0.5
+    dfl: float = 1.5
+    seg: float = 7.5
+    topk: int = 10
+    alpha: float = 0.5
+    beta: float = 6.0
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A training recipe.
+
+    Attributes:
+        model: a model name (``"n"`` -> ``configs/model/n.yaml``) or a model yaml path.
+        data: dataset folder or dataset yaml (``--data`` overrides it).
+        out: the run folder (``--out`` overrides it).
+        epochs: passes over the training split.
+        batch: images per step (per process under torchrun).
+        imgsz: square network input side, a multiple of 32.
+        optimizer: ``adamw`` or ``sgd``.
+        lr0: peak learning rate; lrf: final lr as a fraction of lr0.
+        momentum: SGD momentum / AdamW beta1.
+        weight_decay: applied to conv weights only (not BN, not biases).
+        warmup_epochs: linear lr warm-up (may be fractional); at least ``warmup_min_steps``.
+        schedule: ``cosine`` or ``linear`` decay after warm-up.
+        ema_decay: EMA decay (with YOLOv8's ramp ``decay * (1 - exp(-updates / ema_tau))``).
+        seed: everything random derives from it (shuffling, augmentation, jitter).
+        workers: DataLoader worker processes (0 = in the main process).
+        threads: torch intra-op threads of the process (0 = torch's default, one per core);
+            1 is much faster when other jobs share the cores.
+        augment: an ``AugmentConfig`` mapping for skysense.datasets (null = no augmentation).
+        jitter: strength of the batched photometric jitter on the training device (0 = off).
+        val_conf, val_iou, max_det: decoding thresholds used for validation.
+        max_images: use only the first N training images (0 = all).
+        max_val_images: use only the first N validation images (0 = all).
+        time_budget_min: stop after the epoch in which this many minutes passed (0 = off).
+        plot_samples: validation images drawn with their predicted contours each run.
+        loss: gains of the loss terms.
+    """
+
+    model: str = "n"
+    data: str | None = None
+    out: str = "runs/train"
+    epochs: int = 30
+    batch: int = 8
+    imgsz: int = 320
+    optimizer: Literal["adamw", "sgd"] = "adamw"
+    lr0: float = 0.002
+    lrf: float = 0.05
+    momentum: float = 0.9
+    weight_decay: float = 5e-4
+    warmup_epochs: float = 1.0
+    warmup_min_steps: int = 20
+    schedule: Literal["cosine", "linear"] = "cosine"
+    ema_decay: float = 0.9999
+    ema_tau: float = 200.0
+    seed: int = 0
+    workers: int = 0
+    threads: int = 0
+    augment: dict[str, Any] | None = None
+    jitter: float = 0.0
+    val_conf: float = 0.001
+    val_iou: float = 0.7
+    max_det: int = 300
+    max_images: int = 0
+    max_val_images: int = 0
+    time_budget_min: float = 0.0
+    plot_samples: int = 4
+    loss: LossConfig = field(default_factory=LossConfig)
+
+    def __post_init__(self) -> None:
+        if self.imgsz < 32 or self.imgsz % 32:
+            raise ConfigError(f"imgsz must be a positive multiple of 32, got {self.imgsz}")
+        if self.epochs < 1 or self.batch < 1:
+            raise ConfigError("epochs and batch must be at least 1")
+        if self.lr0 <= 0 or not 0 < self.lrf <= 1:
+            raise ConfigError("lr0 must be > 0 and lrf in (0, 1]")
+        if not 0 <= self.ema_decay < 1:
+            raise ConfigError(f"ema_decay must be in [0, 1), got {self.ema_decay}")
+
+
+def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TrainConfig:
+    """Load ``configs/train/X.yaml`` (unknown keys are refused, naming the key and file)."""
+    cfg = load_config(path, TrainConfig, overrides=overrides)
+    if cfg.augment is not None:
+        augment_config(cfg, source=str(path))  # validate now, not in the middle of training
+    return cfg
+
+
+def augment_config(cfg: TrainConfig, source: str = "<train config>") -> Any:
+    """The recipe's ``augment`` mapping as skysense.datasets' AugmentConfig (None if off)."""
+    if cfg.augment is None:
+        return None
+    from skysense.datasets import AugmentConfig
+
+    return parse_config(dict(cfg.augment), AugmentConfig, source=f"{source} (augment)")
+
+
+def resolve_model_config(name_or_path: str, base: Path | None = None) -> ModelConfig:
+    """A model name (``n``, ``s``) or yaml path as a ModelConfig.
+
+    Args:
+        name_or_path: ``"n"`` looks up ``configs/model/n.yaml``; anything with a ``/`` or a
+            ``.yaml`` suffix is a path (relative paths are tried against ``base`` and the cwd).
+        base: the folder of the file that named it.
+    """
+    text = str(name_or_path)
+    if "/" not in text and not text.endswith((".yaml", ".yml")):
+        path = CONFIG_ROOT / "model" / f"{text}.yaml"
+        if not path.is_file():
+            known = sorted(p.stem for p in (CONFIG_ROOT / "model").glob("*.yaml"))
+            raise ConfigError(f"unknown model '{text}' (known: {', '.join(known)})")
+        return load_config(path, ModelConfig)
+    path = Path(text)
+    if not path.is_absolute() and base is not None and (base / path).is_file():
+        path = base / path
+    return load_config(path, ModelConfig)

@@ -1,0 +1,97 @@
+"""Segmenting images with a torch model: ``TorchSegmenter`` (a ``.pt`` file) and the batched
+prediction the trainer validates with. Same pre- and post-processing as the ONNX runtime."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from skysense.inference.result import Segmentation
+from skysense.training.checkpoint import load_checkpoint, load_model
+from skysense.training.data import prepare_image
+from skysense.training.postprocess import non_max_suppression, to_segmentation
+
+
+@torch.no_grad()
+def segment_batch(
+    model: nn.Module,
+    images: Sequence[np.ndarray],
+    imgsz: int,
+    conf: float = 0.25,
+    iou: float = 0.7,
+    max_det: int = 300,
+    device: torch.device | str = "cpu",
+) -> list[Segmentation]:
+    """Segment a few images with an eval-mode model.
+
+    Args:
+        model: a skysense segmenter (its ``cfg`` gives channels and classes).
+        images: (H, W) or (H, W, 3) BGR uint8 images, any sizes.
+        imgsz: the square network input side (a multiple of 32).
+        conf, iou, max_det: decoding thresholds (Ultralytics' predict defaults).
+        device: where the model is.
+    """
+    cfg = model.cfg
+    prepared = [prepare_image(im, imgsz, cfg.in_channels) for im in images]
+    x = torch.from_numpy(np.stack([p[0] for p in prepared])).to(device).float().div_(255)
+    raw = model(x)
+    out0, proto = model.decode(raw) if isinstance(raw, dict) else raw
+    dets = non_max_suppression(out0, cfg.nc, conf, iou, max_det)
+    return [to_segmentation(d, proto[i], prepared[i][1], cfg.nc) for i, d in enumerate(dets)]
+
+
+class TorchSegmenter:
+    """A ``.pt`` checkpoint as a segmenter: ``seg(image) -> Segmentation``.
+
+    Args:
+        checkpoint_path: a skysense checkpoint (``best.pt`` / ``last.pt``).
+        conf: confidence threshold (strictly above).
+        iou: NMS IoU threshold.
+        max_det: at most this many instances per image.
+        imgsz: network input side; default the training imgsz stored in the checkpoint.
+        device: ``"cpu"`` or a CUDA device.
+
+    Example:
+        >>> seg = TorchSegmenter("runs/train/best.pt")
+        >>> out = seg(cv2.imread("frame.png"))
+        >>> out.cloud_mask.mean()
+    """
+
+    def __init__(
+        self,
+        checkpoint_path: str | Path,
+        conf: float = 0.25,
+        iou: float = 0.7,
+        max_det: int = 300,
+        imgsz: int | None = None,
+        device: str = "cpu",
+    ) -> None:
+        ckpt = load_checkpoint(checkpoint_path)
+        self.model = load_model(checkpoint_path).to(device)
+        self.device = torch.device(device)
+        self.imgsz = int(imgsz or ckpt.get("imgsz") or 640)
+        if self.imgsz % 32:
+            raise ValueError(f"imgsz must be a multiple of 32, got {self.imgsz}")
+        self.names = dict(
+            enumerate(ckpt.get("names") or [str(i) for i in range(self.model.cfg.nc)])
+        )
+        self.conf, self.iou, self.max_det = conf, iou, max_det
+
+    @property
+    def channels(self) -> int:
+        """Input channels the model takes (images are converted to them)."""
+        return int(self.model.cfg.in_channels)
+
+    def __call__(self, image: np.ndarray) -> Segmentation:
+        """Segment one BGR (or gray) uint8 image; masks and boxes in its own pixels."""
+        t0 = time.perf_counter()
+        seg = segment_batch(
+            self.model, [image], self.imgsz, self.conf, self.iou, self.max_det, self.device
+        )[0]
+        seg.timing_ms["total"] = (time.perf_counter() - t0) * 1000
+        return seg

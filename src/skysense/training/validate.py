@@ -1,0 +1,57 @@
+"""Validation during training: the EMA model segments the validation split and the metrics
+evaluator scores it (the same evaluator ``skysense eval`` uses)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from torch import nn
+
+from skysense.datasets.sample import Sample
+from skysense.inference.result import Segmentation
+from skysense.metrics import SegmentationEvaluator
+from skysense.training.predict import segment_batch
+
+
+def validate(
+    model: nn.Module,
+    samples: Sequence[Sample],
+    imgsz: int,
+    names: dict[int, str],
+    *,
+    conf: float = 0.001,
+    iou: float = 0.7,
+    max_det: int = 300,
+    batch: int = 8,
+    device: torch.device | str = "cpu",
+    keep: int = 0,
+) -> tuple[dict[str, Any], SegmentationEvaluator, list[tuple[Sample, Segmentation]]]:
+    """Segment every validation sample and evaluate.
+
+    Args:
+        model: the (EMA) model; put in eval mode here and left so.
+        samples: the validation split.
+        imgsz: network input side.
+        names: class id -> name.
+        conf, iou, max_det: decoding thresholds (Ultralytics validates at conf 0.001).
+        batch: images per forward pass.
+        device: the model's device.
+        keep: return the first ``keep`` samples with their predictions (for the plots).
+
+    Returns:
+        The evaluator's dict, the evaluator (for its curves) and the kept (sample, prediction)
+        pairs.
+    """
+    model.eval()
+    ev = SegmentationEvaluator(names, max_det=max_det)
+    kept: list[tuple[Sample, Segmentation]] = []
+    for start in range(0, len(samples), batch):
+        chunk = [samples[i] for i in range(start, min(start + batch, len(samples)))]
+        preds = segment_batch(model, [s.image for s in chunk], imgsz, conf, iou, max_det, device)
+        for s, p in zip(chunk, preds, strict=True):
+            ev.process(s, p)
+            if len(kept) < keep:
+                kept.append((s, p))
+    return ev.evaluate(), ev, kept
