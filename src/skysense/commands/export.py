@@ -27,7 +27,7 @@ def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: 
            simplify: bool, batch: int, parity_images: tuple[str, ...], tolerance: float) -> None:
     """Export a checkpoint to ONNX (YOLOv8-seg layout) and check it against PyTorch.
 
-    The ONNX file has input ``images`` and outputs ``output0`` / ``output1`` as Ultralytics
+    The ONNX file has input 'images' and outputs 'output0' / 'output1' as Ultralytics
     names them, and metadata props as Ultralytics writes them plus skysense's (channels,
     training config, metrics), so ``skysense segment``, ``skysense eval`` and Ultralytics tools
     read it. The export fails (exit 1, the old file kept) if onnxruntime and PyTorch differ by

@@ -1,0 +1,111 @@
+"""Export + parity on a small model from the training config (random weights, no download)."""
+
+from __future__ import annotations
+
+import ast
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+onnx = pytest.importorskip("onnx")
+
+from skysense.cli import main  # noqa: E402
+from skysense.inference import Segmenter  # noqa: E402
+from skysense.training.checkpoint import model_config_dict, save_checkpoint  # noqa: E402
+from skysense.training.config import resolve_model_config  # noqa: E402
+from skysense.training.model import create_model  # noqa: E402
+
+IMGSZ = 64
+
+
+def _smallest_model_config():
+    """The smallest shipped model config (the CI model's), sized for one class."""
+    return resolve_model_config("n").for_data(nc=1, in_channels=3)
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory: pytest.TempPathFactory):
+    cfg = _smallest_model_config()
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        model = create_model(cfg).eval()
+        # Calibrate BatchNorm on random images so activations (and so parity) are not ~0.
+        for m in model.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.reset_running_stats()
+                m.momentum = None
+        model.train()
+        with torch.no_grad():
+            model(torch.rand(4, 3, IMGSZ, IMGSZ))
+        model.eval()
+    path = tmp_path_factory.mktemp("ckpt") / "best.pt"
+    save_checkpoint(path, {"model_config": model_config_dict(cfg), "model": model.state_dict(),
+                           "names": ["cloud"], "imgsz": IMGSZ, "channels": 3,
+                           "train_config": {"imgsz": IMGSZ, "model": "n"},
+                           "metrics": {"metrics/mAP50(M)": 0.5}})
+    return path
+
+
+def test_export_writes_ultralytics_layout_and_passes_parity(checkpoint, tmp_path, capsys) -> None:
+    out = tmp_path / "model.onnx"
+    rc = main(["export", "--weights", str(checkpoint), "--out", str(out), "--dynamic"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    for part in ("boxes", "scores", "coefficients", "prototypes"):
+        line = next(ln for ln in text.splitlines() if ln.strip().startswith(part))
+        diff = float(line.split("=")[1].split()[0])
+        bound = float(line.split("bound")[1].strip(" )"))
+        assert diff <= bound and (part != "scores" or diff <= 1e-3)
+    model = onnx.load(str(out))
+    assert [i.name for i in model.graph.input] == ["images"]
+    assert [o.name for o in model.graph.output] == ["output0", "output1"]
+    assert model.opset_import[0].version == 17
+    props = {p.key: p.value for p in model.metadata_props}
+    assert ast.literal_eval(props["names"]) == {0: "cloud"}
+    assert ast.literal_eval(props["imgsz"]) == [IMGSZ, IMGSZ]
+    assert (props["task"], props["stride"], props["channels"], props["end2end"]) == \
+        ("segment", "32", "3", "False")
+    assert ast.literal_eval(props["args"])["dynamic"] is True
+    assert '"mAP50(M)"' in props["skysense_metrics"] or "mAP50" in props["skysense_metrics"]
+    assert "tu-mobilenetv4" in props["skysense_model_config"]
+    # The runtime reads it through the same path as an Ultralytics file, at two input sizes.
+    for size in (IMGSZ, IMGSZ + 32):
+        seg = Segmenter(out, conf=0.001, imgsz=size)
+        assert seg.input_shape == (size, size) and seg.nc == 1 and not seg.end2end
+        res = seg(np.full((50, 90, 3), 128, np.uint8))
+        assert res.masks.shape[1:] == (50, 90)
+
+
+def test_a_wrong_export_fails_parity_and_keeps_the_old_file(checkpoint, tmp_path, monkeypatch,
+                                                            capsys) -> None:
+    import skysense.export.onnx_export as ox
+
+    out = tmp_path / "model.onnx"
+    out.write_bytes(b"previous good file")
+    real = ox._torch_export
+
+    def perturbed(model, path, *args, **kwargs):
+        import copy
+
+        bad = copy.deepcopy(model)
+        with torch.no_grad():
+            bad.head.cv3[0][-1].bias.add_(2.0)  # stride-8 class logits: scores x ~7
+        real(bad, path, *args, **kwargs)
+
+    monkeypatch.setattr(ox, "_torch_export", perturbed)
+    rc = main(["export", "--weights", str(checkpoint), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert "parity" in err and "scores" in err and len(err.strip().splitlines()) == 1
+    assert out.read_bytes() == b"previous good file"
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_bad_checkpoint_is_one_line_and_exit_1(tmp_path, capsys) -> None:
+    bad = tmp_path / "best.pt"
+    bad.write_bytes(b"not a checkpoint")
+    rc = main(["export", "--weights", str(bad), "--out", str(tmp_path / "m.onnx")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "best.pt" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "m.onnx").exists()
