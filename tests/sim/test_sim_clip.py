@@ -148,3 +148,30 @@ def test_cli_clip_and_bad_input(tmp_path: Path, capsys):
     assert "speed_kt must be > 0" in err and "Traceback" not in err
     assert not (tmp_path / "d").exists()
     assert main(["sim", "clip", "--size", "banana", "--out", str(tmp_path / "d")]) == 2
+
+
+def test_clip_runs_until_the_clouds_leave_the_view(tmp_path: Path):
+    s = load_scenario("paper-approach", speed_kt=250, size=[96, 72], fps=0.1)
+    summary = render_clip(s, tmp_path / "full", workers=1)
+    assert 8 <= summary.frames <= 12 and all(c > 0 for c in summary.cloud_pixels)
+    from skysense.sim import render, scenario_world
+
+    t_next = summary.duration_s + 10.0
+    assert not render(scenario_world(s), s.camera(), s.pose(t_next), t_next).mask.any()
+    assert len(list((tmp_path / "full" / "frames").iterdir())) == summary.frames
+
+
+def test_lens_distortion_matches_opencv():
+    from skysense.sim import render, scenario_world
+
+    dist = [-0.12, 0.03, 0.0, 0.0, 0.0]
+    s0 = load_scenario("paper-approach", speed_kt=250, size=[320, 240])
+    s1 = load_scenario("paper-approach", speed_kt=250, size=[320, 240], distortion=dist)
+    cam = s1.camera()
+    assert cam.dist[:2] == (-0.12, 0.03)
+    m0 = render(scenario_world(s0), s0.camera(), s0.pose(90.0), 90.0).mask
+    m1 = render(scenario_world(s1), cam, s1.pose(90.0), 90.0).mask
+    und = cv2.undistort(m1.astype(np.uint8) * 255, cam.K, cam.dist_array) > 127
+    iou = (und & m0).sum() / (und | m0).sum()
+    raw = (m1 & m0).sum() / (m1 | m0).sum()
+    assert iou > 0.95 and raw < iou - 0.02

@@ -55,30 +55,66 @@ def blob_inverse_frames(axes: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     return rt / axes[:, :, None]
 
 
+_SIGNS = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
+#: the 12 edges of a box as pairs of corner indices (corners differ in one sign)
+_EDGES = np.array(
+    [(a, b) for a in range(8) for b in range(a + 1, 8) if np.sum(_SIGNS[a] != _SIGNS[b]) == 1]
+)
+_NEAR_M = 1.0
+
+
+def _frustum_culled(camera: Camera, pc: np.ndarray) -> np.ndarray:
+    """(B,) True where all 8 camera-frame corners lie outside one plane of the view frustum."""
+    slack = 1.15 if camera.has_distortion else 1.0
+    w, h = camera.width, camera.height
+    xmin = (-0.5 - camera.cx) / camera.fx * slack
+    xmax = (w - 0.5 - camera.cx) / camera.fx * slack
+    ymin = (-0.5 - camera.cy) / camera.fy * slack
+    ymax = (h - 0.5 - camera.cy) / camera.fy * slack
+    x, y, z = pc[..., 0], pc[..., 1], pc[..., 2]
+    out = np.all(z < _NEAR_M, axis=1)
+    for side in (x - xmin * z, xmax * z - x, y - ymin * z, ymax * z - y):
+        out |= np.all(side < 0, axis=1)
+    return out
+
+
 def screen_boxes(camera: Camera, pose: Pose, centers: np.ndarray, ext: np.ndarray) -> np.ndarray:
-    """Integer pixel boxes (B, 4) x0, y0, x1, y1 (exclusive) of each blob; x0 >= x1 when unseen."""
-    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
-    corners = centers[:, None, :] + signs[None] * ext[:, None, :]
+    """Integer pixel boxes (B, 4) x0, y0, x1, y1 (exclusive) of each blob; x0 >= x1 when unseen.
+
+    Boxes outside the view frustum are empty. A box that crosses the camera's near plane is
+    clipped to it first (its vertices in front plus its edges' crossings), so a cloud just
+    above the camera does not make every pixel test it.
+    """
+    w, h = camera.width, camera.height
+    corners = centers[:, None, :] + _SIGNS[None] * ext[:, None, :]
     pc = pose.to_camera(corners)
     z = pc[..., 2]
-    uv, _ = camera.project(pc)
-    w, h = camera.width, camera.height
     margin = 3.0 + (0.03 * max(w, h) if camera.has_distortion else 0.0)
-    boxes = np.empty((len(centers), 4), dtype=int)
-    all_front = np.all(z > 1.0, axis=1)
-    any_front = np.any(z > 1.0, axis=1)
+    uv, _ = camera.project(pc)
     x0 = np.floor(uv[..., 0].min(axis=1) - margin)
     x1 = np.ceil(uv[..., 0].max(axis=1) + margin) + 1
     y0 = np.floor(uv[..., 1].min(axis=1) - margin)
     y1 = np.ceil(uv[..., 1].max(axis=1) + margin) + 1
-    # a box crossing the camera plane: its projection is unbounded, test the whole image
-    partial = any_front & ~all_front
-    x0[partial], y0[partial], x1[partial], y1[partial] = 0, 0, w, h
-    boxes[:, 0] = np.clip(x0, 0, w)
-    boxes[:, 1] = np.clip(y0, 0, h)
-    boxes[:, 2] = np.clip(x1, 0, w)
-    boxes[:, 3] = np.clip(y1, 0, h)
-    boxes[~any_front] = 0
+    culled = _frustum_culled(camera, pc)
+    partial = ~culled & np.any(z < _NEAR_M, axis=1)
+    for b in np.flatnonzero(partial):
+        if camera.has_distortion:  # the polynomial is meaningless far outside the image
+            x0[b], y0[b], x1[b], y1[b] = 0, 0, w, h
+            continue
+        p = pc[b]
+        za, zb = p[_EDGES[:, 0], 2], p[_EDGES[:, 1], 2]
+        cross = (za - _NEAR_M) * (zb - _NEAR_M) < 0
+        f = (_NEAR_M - za[cross]) / (zb[cross] - za[cross])
+        e0, e1 = p[_EDGES[cross, 0]], p[_EDGES[cross, 1]]
+        pts = np.concatenate([p[z[b] >= _NEAR_M], e0 + f[:, None] * (e1 - e0)])
+        u = camera.fx * pts[:, 0] / pts[:, 2] + camera.cx
+        v = camera.fy * pts[:, 1] / pts[:, 2] + camera.cy
+        x0[b], x1[b] = np.floor(u.min() - margin), np.ceil(u.max() + margin) + 1
+        y0[b], y1[b] = np.floor(v.min() - margin), np.ceil(v.max() + margin) + 1
+    boxes = np.stack(
+        [np.clip(x0, 0, w), np.clip(y0, 0, h), np.clip(x1, 0, w), np.clip(y1, 0, h)], axis=1
+    ).astype(int)
+    boxes[culled] = 0
     return boxes
 
 

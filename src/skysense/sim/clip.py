@@ -137,6 +137,13 @@ def render_clip(
                 "render clip",
             )
         )
+        if scenario.end_distance_m is None:
+            # "until the clouds leave the view": drop trailing frames whose mask is empty
+            keep = max((i + 1 for i, c in enumerate(counts) if c > 0), default=1)
+            for i in range(keep, len(counts)):
+                (tmp / "frames" / f"{i:06d}.{scenario.image_format}").unlink()
+                (tmp / "masks" / f"{i:06d}.png").unlink()
+            times, counts = times[:keep], counts[:keep]
         cam = scenario.camera()
         extra = {
             "wind_ned": [float(v) for v in scenario.wind_ned_ms],

@@ -124,7 +124,7 @@ def cumulus_blobs(
     size: np.ndarray,
     obj: int,
     density: float = 0.03,
-    max_blobs: int = 40,
+    max_blobs: int = 48,
 ) -> Blobs:
     """A cumulus (mediocris when flat, congestus when tall) that fills, and stays inside, a box.
 
@@ -141,7 +141,7 @@ def cumulus_blobs(
     half = size / 2.0
     lo, hi = center - half, center + half
     height = size[2]
-    r0 = min(0.35 * np.sqrt(size[0] * size[1]), 0.9 * height, 0.5 * min(size[0], size[1]))
+    r0 = min(0.35 * np.sqrt(size[0] * size[1]), 0.7 * height, 0.5 * min(size[0], size[1]))
     rv0 = min(0.65 * r0, 0.5 * height)
     v_blob = 4.0 / 3.0 * np.pi * r0 * r0 * rv0 * 0.5
     n_main = int(np.clip(round(2.0 * size.prod() / v_blob), 6, max_blobs))

@@ -57,7 +57,7 @@ class RenderResult:
 @lru_cache(maxsize=8)
 def _camera_rays(camera: Camera) -> np.ndarray:
     """Unit camera-frame rays through every pixel centre, (H*W, 3), distortion removed."""
-    return camera.pixel_grid_rays().reshape(-1, 3)
+    return camera.pixel_grid_rays().reshape(-1, 3).astype(np.float32)
 
 
 def _to_uint8(rgb: np.ndarray, channels: int, h: int, w: int) -> np.ndarray:
@@ -90,7 +90,8 @@ def render(
     """
     h, w = camera.height, camera.width
     npx = h * w
-    u = _camera_rays(camera) @ pose.R_nc.T  # unit rays in NED
+    # unit rays in NED; float32 is ample (1e-7 rad, 2 mm at 20 km) and halves memory traffic
+    u = _camera_rays(camera) @ pose.R_nc.T.astype(np.float32)
     light = world.lighting
     cam_c = np.asarray(pose.C, dtype=float)
     f_px = 0.5 * (camera.fx + camera.fy)

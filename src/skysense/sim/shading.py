@@ -133,7 +133,9 @@ def cloud_rgb(
     sun = diffuse * (0.45 + 0.55 * hh)
     amb = 0.55 + 0.45 * hh
     forward = 0.25 * np.maximum(u @ light.sun_dir.astype(np.float32), 0.0) ** 6
-    tex = np.clip(1.0 + 0.45 * texture, 0.3, 2.0)
+    # creases where the texture is low (dark gaps between puffs), mild bumps where it is high
+    shaped = texture - 0.6 * np.abs(texture)
+    tex = np.clip(1.0 + 0.45 * shaped + 0.1, 0.25, 2.0)
     col = (sun + forward)[:, None] * light.sun_rgb.astype(np.float32)[None] + amb[:, None] * (
         light.ambient_rgb.astype(np.float32)[None] * 1.1
     )
