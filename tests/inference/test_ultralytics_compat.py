@@ -156,3 +156,47 @@ def test_nms_in_graph_export_reads_as_end_to_end(exported) -> None:
     assert seg.end2end  # found from metadata args['nms'] (its 'end2end' prop says False)
     for img in _images()[:2]:
         _assert_same(seg(img), _ultralytics_predict(yolo_cls, nms, img), min_instances=20)
+
+
+def test_ultralytics_reads_our_export_like_we_do(exported, tmp_path) -> None:
+    """The other direction: Ultralytics' predictor on a skysense export gives our instances."""
+    import cv2
+    import torch
+
+    from skysense.export.onnx_export import export_onnx
+    from skysense.inference import Segmenter
+    from skysense.training.checkpoint import model_config_dict, save_checkpoint
+    from skysense.training.config import resolve_model_config
+    from skysense.training.model import create_model
+
+    size = 160
+    cfg = resolve_model_config("n").for_data(nc=1, in_channels=3)
+    imgs = _images()
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        model = create_model(cfg)
+        g = torch.Generator().manual_seed(1)
+        for m in model.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.reset_running_stats()
+                m.momentum = None
+        model.train()
+        with torch.no_grad():
+            model(torch.from_numpy(np.stack([
+                cv2.resize(im, (size, size))[..., ::-1].transpose(2, 0, 1) / 255.0
+                for im in imgs]).astype(np.float32)))
+            for seq in model.head.cv2:
+                seq[-1].weight.normal_(0, 0.05, generator=g)
+                seq[-1].bias.copy_(torch.arange(16.0).mul(-0.6).repeat(4))
+            for seq in model.head.cv3:
+                seq[-1].weight.normal_(0, 0.05, generator=g)
+                seq[-1].bias.uniform_(-2, -1, generator=g)
+        model.eval()
+    ckpt = save_checkpoint(tmp_path / "best.pt", {
+        "model_config": model_config_dict(cfg), "model": model.state_dict(),
+        "names": ["cloud"], "imgsz": size, "channels": 3})
+    path = export_onnx(ckpt, tmp_path / "ours.onnx", simplify=True).path
+    seg = Segmenter(path, conf=CONF, iou=0.7)
+    yolo_cls = exported[2]
+    for img in imgs[:3]:
+        _assert_same(seg(img), _ultralytics_predict(yolo_cls, path, img), min_instances=5)
