@@ -19,7 +19,7 @@ import numpy as np
 
 from skysense.sim import load_scenario, render, render_clip, scenario_frame_times, scenario_world
 from skysense.sim.clip import any_cloud_in_view
-from skysense.sim.parallel import default_workers
+from skysense.sim.parallel import default_workers, limit_blas_threads
 
 
 def main() -> None:
@@ -36,16 +36,21 @@ def main() -> None:
     all_t = scenario_frame_times(s, lambda t: any_cloud_in_view(world, s, t))
     print(f"paper-approach at {args.speed_kt:g} kt: {len(all_t)} frames, {all_t[-1]:.1f} s")
     ts = np.linspace(0.0, all_t[-1], args.frames)
+    limit_blas_threads()  # as the clip and dataset workers do
     render(world, cam, s.pose(0.0), 0.0)  # warm-up (ray grid cache)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     cloud = []
     for t in ts:
         cloud.append(render(world, cam, s.pose(t), t).mask.mean())
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     print(
         f"renderer, 1 process: {args.frames / dt:.2f} frames/s "
         f"({1000 * dt / args.frames:.0f} ms/frame, "
         f"{w}x{h}, mean cloud cover {np.mean(cloud):.1%})"
+    )
+    print(
+        f"renderer, CPU time: {args.frames / cpu:.2f} frames per CPU-second "
+        f"(one free core; x{args.workers} cores = {args.workers * args.frames / cpu:.1f} frames/s)"
     )
     n = args.frames
     stride = max(1, len(all_t) // n)

@@ -16,6 +16,30 @@ from skysense.core.errors import DataError
 Progress = Callable[[Iterable[Any], int, str], Iterable[Any]]
 
 
+def limit_blas_threads() -> object | None:
+    """Limit BLAS to one thread in this process; returns the limiter (None if unavailable).
+
+    The renderer's matrix products are tiny ((N, 3) x (3, K)); a multi-threaded OpenBLAS
+    spends most of their time spinning, up to 8x slower on a busy machine. threadpoolctl
+    comes with scikit-learn, a runtime dependency.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - scikit-learn always brings it
+        return None
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _bootstrap(initializer: Callable[..., None] | None, initargs: tuple) -> None:
+    """Worker start-up: one BLAS thread per process (the processes are the parallelism)."""
+    _LIMITS.append(limit_blas_threads())
+    if initializer is not None:
+        initializer(*initargs)
+
+
+_LIMITS: list = []
+
+
 def default_workers() -> int:
     """All the cores this process may use."""
     try:
@@ -41,13 +65,20 @@ def parallel_map(
     n = default_workers() if workers is None else max(1, int(workers))
     n = min(n, max(1, len(items)))
     if n == 1:
-        if initializer is not None:
-            initializer(*initargs)
-        it: Iterable[Any] = map(fn, items)
-        yield from (progress(it, len(items), desc) if progress else it)
+        limiter = limit_blas_threads()
+        try:
+            if initializer is not None:
+                initializer(*initargs)
+            it: Iterable[Any] = map(fn, items)
+            yield from (progress(it, len(items), desc) if progress else it)
+        finally:
+            if limiter is not None:
+                limiter.restore_original_limits()
         return
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(n, mp_context=ctx, initializer=initializer, initargs=initargs) as pool:
+    with ProcessPoolExecutor(
+        n, mp_context=ctx, initializer=_bootstrap, initargs=(initializer, initargs)
+    ) as pool:
         it = pool.map(fn, items, chunksize=1)
         yield from (progress(it, len(items), desc) if progress else it)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+import cv2
 import numpy as np
 
 from skysense.geometry.camera import Camera
@@ -30,8 +31,6 @@ from skysense.sim.world import World
 CLOUD_ALPHA = 0.5
 #: how far the ground is drawn before it is all haze, metres
 _MAX_GROUND_M = 400_000.0
-#: exposure of the tone curve ``1 - exp(-EXPOSURE * x)``
-EXPOSURE = 1.6
 
 
 @dataclass
@@ -60,14 +59,126 @@ def _camera_rays(camera: Camera) -> np.ndarray:
     return camera.pixel_grid_rays().reshape(-1, 3).astype(np.float32)
 
 
+_LUT_N = 8192
+#: tone curve on a square-root grid of linear intensity in [0, 4]: fine steps near black
+_TONE_LUT = np.round(
+    255.0 * (-np.expm1(-1.6 * (2.0 * np.linspace(0.0, 1.0, _LUT_N)) ** 2)) ** (1.0 / 2.2)
+).astype(np.uint8)
+
+
 def _to_uint8(rgb: np.ndarray, channels: int, h: int, w: int) -> np.ndarray:
-    """Linear RGB (P, 3) to gamma-encoded 8-bit BGR (H, W, 3) or gray (H, W)."""
-    # a soft shoulder instead of clipping keeps texture in bright cloud tops, then gamma
-    x = (-np.expm1(-EXPOSURE * np.maximum(rgb, 0.0))) ** (1.0 / 2.2)
+    """Linear RGB (P, 3) to 8-bit BGR (H, W, 3), or its luminance (H, W) for one channel.
+
+    The tone curve ``(1 - exp(-1.6 x)) ** (1 / 2.2)`` has a soft shoulder instead of
+    clipping, so bright cloud tops keep their texture; it is applied through a lookup table.
+    """
+    idx = np.sqrt(np.maximum(rgb, 0.0))
+    idx *= (_LUT_N - 1) / 2.0
+    np.minimum(idx, _LUT_N - 1, out=idx)
+    bgr = _TONE_LUT[idx.astype(np.int32)][:, ::-1].reshape(h, w, 3)
     if channels == 1:
-        gray = x @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
-        return (gray * 255.0 + 0.5).astype(np.uint8).reshape(h, w)
-    return (x[:, ::-1] * 255.0 + 0.5).astype(np.uint8).reshape(h, w, 3)
+        return cv2.cvtColor(np.ascontiguousarray(bgr), cv2.COLOR_BGR2GRAY)
+    return np.ascontiguousarray(bgr)
+
+
+def _ground(
+    world: World,
+    u: np.ndarray,
+    cam_c: np.ndarray,
+    f_px: float,
+    todo: np.ndarray,
+    bg: np.ndarray,
+    ground_depth: np.ndarray,
+) -> np.ndarray:
+    """Shade the ground into ``bg`` for the pixels ``todo`` that look down at it; returns them."""
+    light = world.lighting
+    if world.terrain.ground_d <= cam_c[2]:
+        return np.zeros(0, dtype=np.int64)
+    gsel = np.flatnonzero(todo & (u[:, 2] > 1e-6))
+    uz = u[gsel, 2]
+    tg = (world.terrain.ground_d - cam_c[2]) / uz
+    near = tg < _MAX_GROUND_M
+    horizon = light.horizon_rgb.astype(np.float32)[None]
+    bg[gsel[~near]] = horizon
+    gi, tg, uz = gsel[near], tg[near], uz[near]
+    pts = cam_c[:2] + tg[:, None] * u[gi, :2]
+    fp = (tg / f_px / np.sqrt(np.maximum(uz, 0.02))).astype(np.float32)
+    col = ground_rgb(pts, fp, world.terrain, light)
+    hz = haze_factor(tg, world.visibility_m)[:, None]
+    bg[gi] = col * hz + horizon * (1 - hz)
+    ground_depth[gi] = tg
+    return gsel
+
+
+def _cirrus(
+    world: World,
+    u: np.ndarray,
+    cam_c: np.ndarray,
+    f_px: float,
+    sky: np.ndarray,
+    t: float,
+    bg: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Composite cirrus layers over the sky pixels ``sky``; returns their opacity and object."""
+    npx = len(u)
+    cir_alpha = np.zeros(npx, np.float32)
+    cir_obj = np.full(npx, -1, dtype=np.int64)
+    for layer in world.cirrus:
+        if layer.layer_d >= cam_c[2]:
+            continue  # the renderer only draws cirrus above the camera
+        ci = sky[u[sky, 2] < -1e-4]
+        tc = (layer.layer_d - cam_c[2]) / u[ci, 2]
+        pts = cam_c[:2] + tc[:, None] * u[ci, :2] - world.wind_ned[:2] * t
+        fp = (tc / f_px / np.sqrt(np.maximum(-u[ci, 2], 0.02))).astype(np.float32)
+        a = cirrus_alpha(layer, pts, fp) * haze_factor(tc * 0.3, world.visibility_m)
+        col = cirrus_rgb(world.lighting)
+        bg[ci] = bg[ci] * (1 - a[:, None]) + col[None] * a[:, None]
+        stronger = a > cir_alpha[ci]
+        cir_obj[ci[stronger]] = layer.obj
+        cir_alpha[ci] = 1 - (1 - cir_alpha[ci]) * (1 - a)
+    return cir_alpha, cir_obj
+
+
+def _cloud_colour(
+    world: World,
+    hits,
+    ci: np.ndarray,
+    u: np.ndarray,
+    cam_c: np.ndarray,
+    f_px: float,
+    t: float,
+    centers: np.ndarray,
+    axes: np.ndarray,
+):
+    """Opacity (N,), hazed colour (N, 3) and object ids (N,) of the cloud pixels ``ci``."""
+    light = world.lighting
+    bid = hits.blob[ci]
+    has = bid >= 0
+    bsafe = np.maximum(bid, 0)
+    depth = np.where(has, hits.depth[ci], np.linalg.norm(centers[bsafe] - cam_c, axis=1))
+    uc = u[ci]
+    p = cam_c + depth[:, None] * uc
+    mats = blob_inverse_frames(axes, world.blobs.yaw)
+    q = np.einsum("nij,nj->ni", mats[bsafe], p - centers[bsafe])
+    nrm = np.einsum("nji,nj->ni", mats[bsafe], q)
+    nrm = np.where(has[:, None], nrm, -uc)
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+    nrm = nrm.astype(np.float32)
+    facing = np.abs(np.einsum("ij,ij->i", nrm, uc)).astype(np.float32)
+    fp = (depth / f_px / np.maximum(facing, 0.25)).astype(np.float32)
+    # the texture moves with the wind: evaluate it in the clouds' own (t = 0) frame
+    tex = world.texture(p - cam_c, fp, t=t, origin=cam_c - world.wind_ned * t)
+    obj = world.blobs.obj[bsafe]
+    lo = np.array([o.box_lo[2] for o in world.objects])[obj] + world.wind_ned[2] * t
+    hi = np.array([o.box_hi[2] for o in world.objects])[obj] + world.wind_ned[2] * t
+    rel_h = ((hi - p[:, 2]) / np.maximum(hi - lo, 1.0)).astype(np.float32)
+    # thin parts become patchy where the texture is low: ragged, world-fixed edges
+    tau = hits.tau[ci] * np.exp(0.7 * np.clip(tex, -2.5, 2.5))
+    a = (-np.expm1(-tau)).astype(np.float32)
+    col = cloud_rgb(nrm, rel_h, tex, uc.astype(np.float32), light)
+    hz = haze_factor(depth, world.visibility_m)[:, None]
+    col = col * hz + light.horizon_rgb.astype(np.float32)[None] * (1 - hz)
+    return a, col, np.where(has & (a >= SURFACE_ALPHA), obj + 1, 0)
 
 
 def render(
@@ -92,86 +203,34 @@ def render(
     npx = h * w
     # unit rays in NED; float32 is ample (1e-7 rad, 2 mm at 20 km) and halves memory traffic
     u = _camera_rays(camera) @ pose.R_nc.T.astype(np.float32)
-    light = world.lighting
     cam_c = np.asarray(pose.C, dtype=float)
     f_px = 0.5 * (camera.fx + camera.fy)
 
-    # --- background: sky, ground, cirrus -------------------------------------------------
-    bg = np.empty((npx, 3), np.float32)
-    uz = u[:, 2]
-    ground_depth = np.full(npx, np.inf)
-    gsel = uz > 1e-6 if world.terrain.ground_d > cam_c[2] else np.zeros(npx, bool)
-    sky = ~gsel
-    bg[sky] = sky_rgb(u[sky], light)
-    if gsel.any():
-        tg = (world.terrain.ground_d - cam_c[2]) / uz[gsel]
-        near_ground = tg < _MAX_GROUND_M
-        gi = np.flatnonzero(gsel)[near_ground]
-        tg = tg[near_ground]
-        pts = cam_c[:2] + tg[:, None] * u[gi, :2]
-        fp = (tg / f_px / np.sqrt(np.maximum(uz[gi], 0.02))).astype(np.float32)
-        col = ground_rgb(pts, fp, world.terrain, light)
-        hz = haze_factor(tg, world.visibility_m)[:, None]
-        horizon = light.horizon_rgb.astype(np.float32)[None]
-        far = np.flatnonzero(gsel)[~near_ground]
-        bg[far] = horizon
-        bg[gi] = col * hz + horizon * (1 - hz)
-        ground_depth[gi] = tg
-    cir_alpha = np.zeros(npx, np.float32)
-    cir_obj = np.full(npx, -1, dtype=np.int64)
-    for layer in world.cirrus:
-        if layer.layer_d >= cam_c[2]:
-            continue  # the renderer only draws cirrus above the camera
-        ci = np.flatnonzero(sky & (uz < -1e-4))
-        tc = (layer.layer_d - cam_c[2]) / uz[ci]
-        pts = cam_c[:2] + tc[:, None] * u[ci, :2] - world.wind_ned[:2] * t
-        fp = (tc / f_px / np.sqrt(np.maximum(-uz[ci], 0.02))).astype(np.float32)
-        a = cirrus_alpha(layer, pts, fp) * haze_factor(tc * 0.3, world.visibility_m)
-        col = cirrus_rgb(light)
-        bg[ci] = bg[ci] * (1 - a[:, None]) + col[None] * a[:, None]
-        stronger = a > cir_alpha[ci]
-        cir_obj[ci[stronger]] = layer.obj
-        cir_alpha[ci] = 1 - (1 - cir_alpha[ci]) * (1 - a)
-
-    # --- cumulus and stratocumulus blobs --------------------------------------------------
+    # clouds first, so that nothing is shaded behind opaque cloud
     centers, axes = world.blob_state(t)
     hits = trace_blobs(
         camera, pose, u, centers, axes, world.blobs.yaw, world.blobs.density, world.blobs.lumps
     )
+    # the texture can scale tau by exp(-1.75) at most: beyond that the background never shows
+    hidden = hits.tau * np.exp(-1.75) > 9.0
+    bg = np.zeros((npx, 3), np.float32)
+    ground_depth = np.full(npx, np.inf)
+    gsel = _ground(world, u, cam_c, f_px, ~hidden, bg, ground_depth)
+    todo = ~hidden
+    todo[gsel] = False
+    sky = np.flatnonzero(todo)
+    bg[sky] = sky_rgb(u[sky], world.lighting)
+    cir_alpha, cir_obj = _cirrus(world, u, cam_c, f_px, sky, t, bg)
+
     alpha_cloud = np.zeros(npx, np.float32)
     inst = np.zeros(npx, np.int32)
     rgb = bg
     ci = np.flatnonzero(hits.tau > 1e-4)
     if len(ci):
-        bid = hits.blob[ci]
-        has = bid >= 0
-        depth = np.where(
-            has, hits.depth[ci], np.linalg.norm(centers[np.maximum(bid, 0)] - cam_c, axis=1)
-        )
-        uc = u[ci]
-        p = cam_c + depth[:, None] * uc
-        mats = blob_inverse_frames(axes, world.blobs.yaw)
-        bsafe = np.maximum(bid, 0)
-        q = np.einsum("nij,nj->ni", mats[bsafe], p - centers[bsafe])
-        nrm = np.einsum("nji,nj->ni", mats[bsafe], q)
-        nrm = np.where(has[:, None], nrm, -uc)
-        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
-        nrm = nrm.astype(np.float32)
-        facing = np.abs(np.einsum("ij,ij->i", nrm, uc)).astype(np.float32)
-        fp = (depth / f_px / np.maximum(facing, 0.25)).astype(np.float32)
-        tex = world.texture(p - cam_c, fp, t=t, origin=cam_c - world.wind_ned * t)
-        obj = world.blobs.obj[bsafe]
-        lo = np.array([o.box_lo[2] for o in world.objects])[obj] + world.wind_ned[2] * t
-        hi = np.array([o.box_hi[2] for o in world.objects])[obj] + world.wind_ned[2] * t
-        rel_h = ((hi - p[:, 2]) / np.maximum(hi - lo, 1.0)).astype(np.float32)
-        tau = hits.tau[ci] * np.exp(0.7 * np.clip(tex, -2.5, 2.5))
-        a = (-np.expm1(-tau)).astype(np.float32)
-        col = cloud_rgb(nrm, rel_h, tex, uc.astype(np.float32), light)
-        hz = haze_factor(depth, world.visibility_m)[:, None]
-        col = col * hz + light.horizon_rgb.astype(np.float32)[None] * (1 - hz)
+        a, col, ids = _cloud_colour(world, hits, ci, u, cam_c, f_px, t, centers, axes)
         rgb[ci] = bg[ci] * (1 - a[:, None]) + col * a[:, None]
         alpha_cloud[ci] = a
-        inst[ci] = np.where(has & (a >= SURFACE_ALPHA), obj + 1, 0)
+        inst[ci] = ids
     total = 1.0 - (1.0 - alpha_cloud) * (1.0 - cir_alpha)
     mask = total >= CLOUD_ALPHA
     use_cir = mask & (cir_alpha > alpha_cloud) & (cir_obj >= 0)
@@ -179,6 +238,9 @@ def render(
     inst[~mask] = 0
     out_depth = None
     if with_depth:
+        if world.terrain.ground_d > cam_c[2]:  # hidden ground still has a depth
+            down = np.flatnonzero(hidden & (u[:, 2] > 1e-6))
+            ground_depth[down] = (world.terrain.ground_d - cam_c[2]) / u[down, 2]
         d = ground_depth.copy()
         cm = alpha_cloud >= CLOUD_ALPHA
         d[cm] = hits.depth[cm]
