@@ -108,3 +108,15 @@ def test_texture_is_fixed_in_the_world(t0):
     assert np.median(motion) > 2.0  # the test has teeth: the clouds really move in the image
     assert np.median(err) < 0.35
     assert np.mean(err < 1.0) > 0.8
+
+
+def test_evolution_changes_clouds_over_time_and_static_clouds_do_not():
+    static = load_scenario("paper-approach", size=[160, 120])
+    evolving = load_scenario("paper-approach", size=[160, 120], evolution=1.0)
+    pose = static.pose(100.0)  # one camera pose, two instants
+    for s, changes in ((static, False), (evolving, True)):
+        world = scenario_world(s)
+        a = render(world, s.camera(), pose, 100.0)
+        b = render(world, s.camera(), pose, 130.0)
+        assert (a.mask != b.mask).any() == changes
+        assert (np.abs(a.image.astype(int) - b.image.astype(int)).max() > 10) == changes

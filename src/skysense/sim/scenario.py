@@ -23,7 +23,7 @@ from skysense.core.config import load_config, parse_config
 from skysense.core.errors import ConfigError
 from skysense.geometry import KNOT_MS, Camera, Pose, rot_z
 
-#: where scenarios named on the command line are looked up (repository root)
+#: where scenarios named on the command line are looked up (after ./configs/scenarios)
 SCENARIO_DIR = Path(__file__).resolve().parents[3] / "configs" / "scenarios"
 
 
@@ -214,9 +214,13 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
         if not p.is_file():
             raise ConfigError("scenario file not found", p)
         return p
-    candidate = SCENARIO_DIR / f"{name_or_path}.yaml"
+    dirs = [Path.cwd() / "configs" / "scenarios", SCENARIO_DIR]
+    candidate = next(
+        (d / f"{name_or_path}.yaml" for d in dirs if (d / f"{name_or_path}.yaml").is_file()),
+        SCENARIO_DIR / f"{name_or_path}.yaml",
+    )
     if not candidate.is_file():
-        known = sorted(q.stem for q in SCENARIO_DIR.glob("*.yaml")) if SCENARIO_DIR.is_dir() else []
+        known = sorted({q.stem for d in dirs if d.is_dir() for q in d.glob("*.yaml")})
         raise ConfigError(
             f"unknown scenario {str(name_or_path)!r} (known: {', '.join(known) or 'none'}; "
             "or give a YAML path)"
