@@ -41,8 +41,12 @@ class ModelEMA:
         self.updates += 1
         d = self.decay * (1 - math.exp(-self.updates / self.tau))
         msd = unwrap(model).state_dict()
+        ema_f, model_f = [], []
         for k, v in self.ema.state_dict().items():
             if v.dtype.is_floating_point:
-                v.mul_(d).add_(msd[k].detach(), alpha=1 - d)
+                ema_f.append(v)
+                model_f.append(msd[k].detach())
             else:
                 v.copy_(msd[k])
+        torch._foreach_mul_(ema_f, d)
+        torch._foreach_add_(ema_f, model_f, alpha=1 - d)

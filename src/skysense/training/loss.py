@@ -9,8 +9,10 @@ Written from the format notes' section 4 (not copied). Where it differs from Ult
   (Ultralytics returns ``sum * batch`` to pair with its nominal batch of 64 and SGD); our
   default optimiser is AdamW, whose steps do not depend on the loss scale, and the logged
   values are then comparable between batch sizes.
-- GT masks are resized to proto resolution on the training device with kornia (bilinear, then
-  > 0.5) instead of with cv2 in the data loader.
+- GT masks are brought to proto resolution on the training device (area averaging, then
+  > 0.5, i.e. cv2's INTER_AREA) instead of with cv2 in the data loader. kornia's antialiased
+  resize was tried first and cost more than the whole forward pass on the CPU; area
+  averaging is exact for the integer factor 4 (photometric jitter does use kornia).
 """
 
 from __future__ import annotations
@@ -28,16 +30,12 @@ LOSS_NAMES = ("box", "seg", "cls", "dfl")
 
 def masks_to_proto(masks: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     """(B, M, H, W) 0/1 instance masks at input size -> (B, M, h, w) float 0/1 at proto size."""
-    from kornia.geometry.transform import resize
-
     b, m, h, w = masks.shape
     if m == 0:
         return masks.new_zeros((b, 0, *size), dtype=torch.float32)
     if (h, w) == tuple(size):
         return masks.float()
-    small = resize(
-        masks.float().view(b * m, 1, h, w), size, interpolation="bilinear", antialias=True
-    )
+    small = F.adaptive_avg_pool2d(masks.view(b * m, 1, h, w).float(), size)
     return (small > 0.5).float().view(b, m, *size)
 
 

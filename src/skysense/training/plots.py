@@ -33,7 +33,8 @@ def plot_results(results_csv: Path, out: Path) -> Path:
     """Training losses and validation metrics against the epoch (one panel each)."""
     rows = read_results(results_csv)
     plt = _pyplot()
-    keys = [k for k in rows[0] if k not in ("epoch", "time_s", "train_s", "lr")] if rows else []
+    skip = ("epoch", "time_s", "train_s", "images", "lr")
+    keys = [k for k in rows[0] if k not in skip] if rows else []
     ncol = 4
     nrow = max(1, (len(keys) + ncol - 1) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.4 * nrow), squeeze=False)

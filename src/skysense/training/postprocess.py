@@ -18,7 +18,6 @@ from skysense.formats.model import CLASS_OFFSET_PX, PROTO_DOWNSAMPLE, Letterbox,
 from skysense.inference.result import Segmentation
 
 MAX_NMS = 30000
-MASK_CHUNK = 32  # detections per mask-assembly chunk (bounds the float temporaries)
 
 
 def xywh2xyxy(b: torch.Tensor) -> torch.Tensor:
@@ -63,10 +62,16 @@ def assemble_masks(
 ) -> torch.Tensor:
     """Instance masks at the original image size.
 
+    Each mask is ``coeffs @ protos`` resampled bilinearly from the un-padded part of the
+    letterbox to the original pixels, thresholded at logit > 0 and kept only at pixel indices
+    x1 <= c < x2, y1 <= r < y2 of its box (Ultralytics' crop_mask). Only the box window is
+    resampled: what lies outside is zero by the crop anyway, and a full-frame resample of
+    every low-confidence detection made validation slower than training.
+
     Args:
         coeffs: (N, nm) mask coefficients.
         proto: (nm, mh, mw) prototypes of the image.
-        boxes_orig: (N, 4) xyxy boxes in original-image pixels (for the final crop).
+        boxes_orig: (N, 4) xyxy boxes in original-image pixels (for the crop).
         box: the letterbox that made the input.
 
     Returns:
@@ -74,46 +79,32 @@ def assemble_masks(
     """
     h0, w0 = box.orig_shape
     n = coeffs.shape[0]
+    out = torch.zeros((n, h0, w0), dtype=torch.bool, device=proto.device)
     if n == 0:
-        return torch.zeros((0, h0, w0), dtype=torch.bool, device=proto.device)
+        return out
     nm, mh, mw = proto.shape
-    # the un-padded region in proto pixels (fractional: padding need not be a multiple of 4)
     s = PROTO_DOWNSAMPLE
-    y0, x0 = box.top / s, box.left / s
-    y1, x1 = (box.top + box.new_shape[0]) / s, (box.left + box.new_shape[1]) / s
-    out = []
-    # crop as Ultralytics' crop_mask: keep pixel indices x1 <= c < x2, y1 <= r < y2
-    cols = torch.arange(w0, device=proto.device, dtype=torch.float32)[None, None, :]
-    rows = torch.arange(h0, device=proto.device, dtype=torch.float32)[None, :, None]
-    for start in range(0, n, MASK_CHUNK):
-        c = coeffs[start : start + MASK_CHUNK]
-        logits = (c @ proto.reshape(nm, -1)).reshape(-1, 1, mh, mw)
-        region = _crop_resize(logits, (y0, x0, y1, x1), (h0, w0))[:, 0] > 0
-        b = boxes_orig[start : start + MASK_CHUNK, :, None, None].float()
-        inside = (cols >= b[:, 0]) & (cols < b[:, 2]) & (rows >= b[:, 1]) & (rows < b[:, 3])
-        out.append(region & inside)
-    return torch.cat(out)
-
-
-def _crop_resize(
-    x: torch.Tensor, region: tuple[float, float, float, float], size: tuple[int, int]
-) -> torch.Tensor:
-    """Bilinear resample the sub-window (y0, x0, y1, x1) (pixel edges) of x to ``size``.
-
-    Implemented with grid_sample so a window edge that falls mid-pixel (letterbox padding that is
-    not a multiple of 4) is sampled exactly, as Ultralytics' scale_masks does with ratio_pad.
-    """
-    y0, x0, y1, x1 = region
-    _, _, mh, mw = x.shape
-    h, w = size
-    xs = x0 + (torch.arange(w, device=x.device, dtype=x.dtype) + 0.5) * (x1 - x0) / w
-    ys = y0 + (torch.arange(h, device=x.device, dtype=x.dtype) + 0.5) * (y1 - y0) / h
-    gx = xs / mw * 2 - 1
-    gy = ys / mh * 2 - 1
-    grid = torch.stack(torch.meshgrid(gy, gx, indexing="ij")[::-1], -1)[None].expand(
-        x.shape[0], h, w, 2
-    )
-    return F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
+    # original pixel j samples proto (pixel-edge) coordinate pad/4 + (j + 0.5) * new/(4 * orig):
+    # the content window edge may fall mid-pixel, as with Ultralytics' scale_masks(ratio_pad)
+    ox, oy = box.left / s, box.top / s
+    kx, ky = box.new_shape[1] / s / w0, box.new_shape[0] / s / h0
+    logits = (coeffs @ proto.reshape(nm, -1)).reshape(n, 1, mh, mw)
+    win = torch.ceil(boxes_orig.float()).long().cpu()
+    win[:, 0::2] = win[:, 0::2].clamp(0, w0)
+    win[:, 1::2] = win[:, 1::2].clamp(0, h0)
+    for i, (c0, r0, c1, r1) in enumerate(win.tolist()):
+        if c1 <= c0 or r1 <= r0:
+            continue
+        cols = torch.arange(c0, c1, device=proto.device, dtype=logits.dtype)
+        rows = torch.arange(r0, r1, device=proto.device, dtype=logits.dtype)
+        gx = (ox + (cols + 0.5) * kx) / mw * 2 - 1
+        gy = (oy + (rows + 0.5) * ky) / mh * 2 - 1
+        grid = torch.stack(torch.meshgrid(gy, gx, indexing="ij")[::-1], -1)[None]
+        sampled = F.grid_sample(
+            logits[i : i + 1], grid, mode="bilinear", padding_mode="border", align_corners=False
+        )
+        out[i, r0:r1, c0:c1] = sampled[0, 0] > 0
+    return out
 
 
 def to_segmentation(

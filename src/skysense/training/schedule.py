@@ -22,8 +22,10 @@ def build_optimizer(model: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer
         {"params": no_decay, "weight_decay": 0.0},
     ]
     if cfg.optimizer == "sgd":
-        return torch.optim.SGD(groups, lr=cfg.lr0, momentum=cfg.momentum, nesterov=True)
-    return torch.optim.AdamW(groups, lr=cfg.lr0, betas=(cfg.momentum, 0.999))
+        return torch.optim.SGD(
+            groups, lr=cfg.lr0, momentum=cfg.momentum, nesterov=True, foreach=True
+        )
+    return torch.optim.AdamW(groups, lr=cfg.lr0, betas=(cfg.momentum, 0.999), foreach=True)
 
 
 def lr_factor(step: int, total: int, warmup: int, lrf: float, kind: str) -> float:

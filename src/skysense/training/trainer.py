@@ -155,10 +155,10 @@ def train(
     )
     for epoch in range(s.start_epoch, end):
         t0 = time.monotonic()
-        losses = _train_epoch(s, epoch, show_progress)
+        losses, images = _train_epoch(s, epoch, show_progress)
         train_s = time.monotonic() - t0
         if info.main:
-            pairs = _end_epoch(s, epoch, losses, train_s, t0)
+            pairs = _end_epoch(s, epoch, losses, images * info.world, train_s, t0)
         dd.barrier(info)
         if cfg.time_budget_min > 0 and time.monotonic() - t_start > cfg.time_budget_min * 60:
             break
@@ -253,14 +253,14 @@ def _restore(s: _Session, ckpt: dict[str, Any]) -> None:
     torch.set_rng_state(ckpt["rng"]["torch"])
 
 
-def _train_epoch(s: _Session, epoch: int, show_progress: bool) -> list[float]:
-    """One pass over the training split; returns the mean weighted loss terms."""
+def _train_epoch(s: _Session, epoch: int, show_progress: bool) -> tuple[list[float], int]:
+    """One pass over the training split: the mean weighted loss terms and the images seen."""
     cfg, info = s.cfg, s.info
     s.net.train()
     s.sampler.set_epoch(epoch)
     s.dataset.set_epoch(epoch)
     sums = torch.zeros(len(LOSS_NAMES))
-    n = 0
+    n = seen = 0
     batches: Any = s.loader
     if info.main and show_progress:
         import sys
@@ -300,6 +300,7 @@ def _train_epoch(s: _Session, epoch: int, show_progress: bool) -> list[float]:
         s.ema.update(s.model)
         sums += terms.cpu()
         n += 1
+        seen += len(images)
         if hasattr(batches, "set_postfix"):
             batches.set_postfix(
                 {k: f"{v:.3f}" for k, v in zip(LOSS_NAMES, (sums / n).tolist(), strict=True)},
@@ -307,10 +308,12 @@ def _train_epoch(s: _Session, epoch: int, show_progress: bool) -> list[float]:
             )
     if hasattr(batches, "close"):
         batches.close()
-    return (sums / max(n, 1)).tolist()
+    return (sums / max(n, 1)).tolist(), seen
 
 
-def _end_epoch(s: _Session, epoch: int, losses: list[float], train_s: float, t0: float) -> list:
+def _end_epoch(
+    s: _Session, epoch: int, losses: list[float], images: int, train_s: float, t0: float
+) -> list:
     """Validate, then write last.pt / best.pt atomically and results.csv (main process)."""
     cfg = s.cfg
     metrics, ev, pairs = validate(
@@ -329,6 +332,7 @@ def _end_epoch(s: _Session, epoch: int, losses: list[float], train_s: float, t0:
         **{f"train/{k}_loss": float(v) for k, v in zip(LOSS_NAMES, losses, strict=True)},
         **{f"val/{k}": float(metrics.get(k, 0.0)) for k in METRIC_COLUMNS},
         "lr": s.optimizer.param_groups[0]["lr"],
+        "images": images,
         "train_s": train_s,
         "time_s": time.monotonic() - t0,
     }

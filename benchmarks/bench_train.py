@@ -1,0 +1,167 @@
+"""Training benchmark: the "n" model on 1,000 synthetic images for a fixed wall-clock budget.
+
+Renders (``skysense.sim.render_dataset``) or reuses 1,000 training + 300 held-out synthetic
+images, measures training throughput with a short calibration run, plans the number of epochs
+so the cosine schedule ends inside the budget (default 15 min), trains (``configs/train/
+cpu_small.yaml``, validation during training on a small subset only), then evaluates the final
+EMA weights (``last.pt``, no selection on the held-out images) and the classical baseline on all
+300 held-out images with the same evaluator as ``skysense eval``. Prints a markdown table and
+writes ``bench.json`` and ``bench.md`` into ``--out``.
+
+Not a test: figures depend on the machine and on what else runs on it.
+
+    .venv/bin/python benchmarks/bench_train.py [--minutes 15] [--out bench-out/train]
+        [--data DIR] [--imgsz 320] [--threads 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import resource
+import shutil
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+KEYS = ("precision", "recall", "mAP50", "mAP50_95", "pixel_iou", "pixel_precision",
+        "pixel_recall", "ms_per_image")
+
+
+def _dataset(args: argparse.Namespace) -> Path:
+    if args.data is not None:
+        return Path(args.data)
+    data = Path(args.out) / "data"
+    if (data / "dataset.yaml").is_file():
+        return data
+    from skysense.sim import render_dataset
+
+    n = args.n_train + args.n_val
+    w, h = (int(v) for v in args.size.lower().split("x"))
+    print(f"rendering {n} images ({args.size}) into {data} ...", file=sys.stderr)
+    render_dataset(data, n, size=(w, h), seed=args.seed, val_frac=args.n_val / n)
+    return data
+
+
+def _evaluate(segmenter, samples, names, max_det: int) -> dict:
+    from skysense.metrics import SegmentationEvaluator
+
+    ev = SegmentationEvaluator(names, max_det=max_det)
+    t0 = time.perf_counter()
+    for s in samples:
+        ev.process(s, segmenter(s.image))
+    out = ev.evaluate()
+    out["ms_per_image"] = (time.perf_counter() - t0) * 1000 / max(len(samples), 1)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=15.0, help="training wall-clock budget")
+    ap.add_argument("--out", default="bench-out/train")
+    ap.add_argument("--data", default=None, help="reuse this dataset (train/ and val/ splits)")
+    ap.add_argument("--config", default=str(REPO / "configs" / "train" / "cpu_small.yaml"))
+    ap.add_argument("--imgsz", type=int, default=None, help="default: the recipe's")
+    ap.add_argument("--n-train", type=int, default=1000)
+    ap.add_argument("--n-val", type=int, default=300)
+    ap.add_argument("--size", default="640x480")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = one per core)")
+    ap.add_argument("--val-during", type=int, default=40, help="val images scored each epoch")
+    ap.add_argument("--max-det", type=int, default=100)
+    args = ap.parse_args()
+
+    import torch
+
+    from skysense.datasets import open_dataset
+    from skysense.inference.classical import ClassicalSegmenter
+    from skysense.training.checkpoint import load_model
+    from skysense.training.config import load_train_config
+    from skysense.training.model import count_parameters
+    from skysense.training.predict import TorchSegmenter
+    from skysense.training.rundata import open_training_data
+    from skysense.training.trainer import train
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = _dataset(args)
+    td = open_training_data(data, args.n_train, args.n_val)
+    n_train = len(td.train)
+    over = {"max_images": args.n_train, "max_val_images": args.val_during, "threads": args.threads}
+    if args.imgsz:
+        over["imgsz"] = args.imgsz
+    cfg = load_train_config(args.config, overrides=over)
+
+    # calibration: a few steps and one small validation, to plan the epochs in the budget
+    calib = out / "calib"
+    shutil.rmtree(calib, ignore_errors=True)
+    steps = 6
+    ccfg = load_train_config(args.config, overrides={**over, "epochs": 1, "plot_samples": 0,
+                                                      "max_images": steps * cfg.batch})
+    t0 = time.monotonic()
+    row = train(ccfg, data=data, out=calib, show_progress=False).history[0]
+    calib_s = time.monotonic() - t0
+    ips = steps * cfg.batch / row["train_s"]
+    val_s = row["time_s"] - row["train_s"]
+    budget_s = args.minutes * 60
+    epochs = max(1, math.floor(budget_s / (n_train / ips + val_s)))
+    print(f"calibration: {ips:.1f} images/s, validation {val_s:.1f} s -> {epochs} epochs "
+          f"in {args.minutes:g} min", file=sys.stderr)
+
+    run = out / "run"
+    shutil.rmtree(run, ignore_errors=True)
+    cfg = load_train_config(args.config, overrides={**over, "epochs": epochs,
+                                                     "time_budget_min": args.minutes})
+    t0 = time.monotonic()
+    result = train(cfg, data=data, out=run)
+    wall = time.monotonic() - t0
+    trained = sum(r["train_s"] for r in result.history)
+    images = sum(r["images"] for r in result.history)
+    peak_train_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+    val = open_dataset(data, "val")
+    val = [val[i] for i in range(min(args.n_val, len(val)))]
+    names = dict(enumerate(td.names))
+    net = _evaluate(TorchSegmenter(run / "last.pt", conf=0.001, max_det=args.max_det), val, names,
+                    args.max_det)
+    classical = _evaluate(ClassicalSegmenter(), val, names, args.max_det)
+    params = count_parameters(load_model(run / "last.pt"))
+    report = {
+        "data": str(data), "train_images": n_train, "val_images": len(val), "imgsz": cfg.imgsz,
+        "minutes": args.minutes, "epochs_planned": epochs, "epochs_done": len(result.history),
+        "train_wall_s": wall, "train_step_s": trained, "images_per_s": images / max(trained, 1e-9),
+        "calibration_s": calib_s, "peak_rss_mb": peak_train_mb,
+        "params": params, "torch_threads": torch.get_num_threads(),
+        "model": {k: net[k] for k in (*KEYS, "box_mAP50")},
+        "classical": {k: classical[k] for k in KEYS},
+        "bar_mAP50": 0.6,
+    }
+    peak_gb = report["peak_rss_mb"] / 1024
+    lines = [
+        f"Training benchmark: n model ({report['params'] / 1e6:.2f} M params), {n_train} train / "
+        f"{len(val)} held-out synthetic images, imgsz {cfg.imgsz}, {args.minutes:g} min budget, "
+        f"{report['epochs_done']} epochs, {report['torch_threads']} torch threads",
+        "",
+        "| model | mask mAP50 | mask mAP50-95 | precision | recall | pixel IoU | train img/s "
+        "| peak RSS |",
+        "|---|---|---|---|---|---|---|---|",
+        f"| skysense n | {net['mAP50']:.3f} | {net['mAP50_95']:.3f} | {net['precision']:.3f} | "
+        f"{net['recall']:.3f} | {net['pixel_iou']:.3f} | {report['images_per_s']:.1f} | "
+        f"{peak_gb:.2f} GB |",
+        f"| classical baseline | {classical['mAP50']:.3f} | {classical['mAP50_95']:.3f} | "
+        f"{classical['precision']:.3f} | {classical['recall']:.3f} | "
+        f"{classical['pixel_iou']:.3f} | - | - |",
+        "",
+        f"bar: mask mAP50 >= 0.6 -> {'met' if net['mAP50'] >= 0.6 else 'NOT met'}; "
+        f"peak memory < 6 GB -> {'met' if peak_gb < 6 else 'NOT met'}",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    (out / "bench.md").write_text(text + "\n", encoding="utf-8")
+    (out / "bench.json").write_text(json.dumps(report, indent=2), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
