@@ -24,7 +24,7 @@ filters:
   ransac_px: 10.0
   merge_duplicates_px: 2.0      # improvement: duplicates across parallel tracks merged
 triangulation:
-  absolute_poses: true          # improvement: absolute poses for every view
+  absolute_poses: false         # improvement (off: no measurable change, see below): absolute poses
   refine: true
   min_angle_deg: 0.3            # improvement: points whose rays meet flatter are held back
 plausibility:

@@ -187,7 +187,8 @@ def test_run_folder_has_every_file_column_and_key(run_dir: Path) -> None:
     m = json.loads((run_dir / "metrics.json").read_text())
     assert set(METRICS_KEYS) <= set(m)
     assert m["frames"] == 60 and m["frames_skipped"] == 0 and m["sample_frames"] == len(rows) >= 10
-    assert m["critical_distance_m"] == pytest.approx(3671, abs=5)  # 250 kt, no legal distance
+    assert m["critical_distance_m"] == pytest.approx(5171.89, abs=5)  # 250 kt, 1.5 km legal
+    assert m["critical_distance_no_legal_m"] == pytest.approx(3671.89, abs=5)
     assert m["first_inside_m"] is not None and m["first_inside_m"] > 8000
     # occupied cells appear inside the truth volumes, and mostly there
     inside = sum(r["inside_cells"] for r in rows)

@@ -66,6 +66,7 @@ ITERATION_COLUMNS = (
     "north_m",
     "east_m",
     "down_m",
+    "rss_mb",
 )
 
 #: metrics.json: the keys every run writes (truth keys are null without truth.yaml).

@@ -83,7 +83,7 @@ def cluster_filter(
 
     Cloud points come in dense heaps (thousands within one ``eps``), where DBSCAN's
     neighbour lists grow quadratically. Points are therefore snapped to a grid of
-    ``quantum_m`` (default ``eps_m / 10``) and each occupied grid point enters once with its
+    ``quantum_m`` (default ``eps_m / 4``) and each occupied grid point enters once with its
     count as ``sample_weight``; a point's verdict is its grid point's. This moves
     neighbourhood borders by at most ``quantum_m · √3 / 2``.
 
@@ -101,7 +101,7 @@ def cluster_filter(
         return np.zeros(0, bool)
     from sklearn.cluster import DBSCAN
 
-    q = eps_m / 10.0 if quantum_m is None else quantum_m
+    q = eps_m / 4.0 if quantum_m is None else quantum_m
     if q <= 0:
         return DBSCAN(eps=eps_m, min_samples=min_samples).fit_predict(pts) >= 0
     cells, inverse, counts = np.unique(

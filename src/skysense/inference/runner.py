@@ -49,6 +49,7 @@ from skysense.metrics.estimation import (
 
 SNAPSHOT_DISTANCES_M = (12000.0, 8000.0, 4000.0)  #: the paper's figure 11 shows 12 and 8 km
 SNAPSHOT_TOLERANCE_M = 1500.0
+LEGAL_DISTANCE_M = 1500.0  #: the paper's minimum horizontal distance to clouds (section 2.1.1)
 
 
 @dataclass
@@ -341,10 +342,11 @@ def _metrics(
     times = np.array([r["t"] for r in rows], float)
     gap_ms = float(np.median(np.diff(times)) * 1e3) if len(times) > 1 else math.nan
     speed_kt = speed_ms / KNOT_MS if math.isfinite(speed_ms) else math.nan
-    crit = critical_distance(speed_kt, legal_distance_m=0.0) if math.isfinite(speed_kt) else None
-    crit_legal = (
-        critical_distance(speed_kt, legal_distance_m=1500.0) if math.isfinite(speed_kt) else None
-    )
+    # The paper's requirement (2.5 km at 70 kt, 5.17 km at 250 kt) includes a 1.5 km legal
+    # minimum distance to clouds; the figure without it is kept beside.
+    ok = math.isfinite(speed_kt)
+    crit = critical_distance(speed_kt, legal_distance_m=LEGAL_DISTANCE_M) if ok else None
+    crit_nolegal = critical_distance(speed_kt) if ok else None
     m = {
         "frames": frames,
         "frames_skipped": sum(skipped.values()),
@@ -360,7 +362,8 @@ def _metrics(
         "peak_rss_mb": peak_rss_mb(),
         "speed_kt": speed_kt,
         "critical_distance_m": crit,
-        "critical_distance_legal_m": crit_legal,
+        "critical_distance_no_legal_m": crit_nolegal,
+        "legal_distance_m": LEGAL_DISTANCE_M,
         "has_truth": has_truth,
     }
     if has_truth:

@@ -81,25 +81,30 @@ def radar_figure(
     sel = rng_km <= range_km
     free = sel & (state2d == 1)
     if free.any():
+        # edges in the face colour close the hairline gaps anti-aliasing leaves between cells
         ax.bar(
             bearing[free],
             cell_km,
-            width=width[free] * 1.05,
+            width=width[free],
             bottom=rng_km[free] - cell_km / 2,
             color="white",
-            edgecolor="none",
-            linewidth=0,
+            edgecolor="white",
+            linewidth=0.8,
         )
     occ = sel & (p2d > occupied)
     if occ.any():
-        cmap = plt.get_cmap("Blues")
+        colors = plt.get_cmap("Blues")(
+            0.35 + 0.65 * np.clip((p2d[occ] - occupied) / (1 - occupied), 0, 1)
+        )
         ax.bar(
             bearing[occ],
             cell_km,
-            width=width[occ] * 1.05,
+            width=width[occ],
             bottom=rng_km[occ] - cell_km / 2,
-            color=cmap(0.35 + 0.65 * np.clip((p2d[occ] - occupied) / (1 - occupied), 0, 1)),
-            edgecolor="none",
+            color=colors,
+            edgecolor=colors,
+            linewidth=0.8,
+            zorder=3,
         )
     ax.set_ylim(0, range_km)
     ax.set_yticks(np.arange(5, range_km + 0.1, 5))
@@ -240,9 +245,11 @@ def snapshots_figure(
     Axes are east, north and height (−down), kilometres.
     """
     n = max(len(snaps), 1)
-    fig = plt.figure(figsize=(5.2 * n, 5))
+    cols = min(n, 3)
+    rows = (n + cols - 1) // cols
+    fig = plt.figure(figsize=(5.2 * cols, 4.8 * rows))
     for i, s in enumerate(snaps):
-        ax = fig.add_subplot(1, n, i + 1, projection="3d")
+        ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
         keys = np.asarray(s["keys3d"]).reshape(-1, 3)
         cen = (keys + 0.5) * cell_m / 1000.0
         if len(cen):

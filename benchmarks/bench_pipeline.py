@@ -1,0 +1,297 @@
+"""Benchmark the cloud position estimation on the paper's approach (its section 3.2.1).
+
+Renders ``paper-approach`` clips with ``skysense sim clip`` (70 and 250 kt; once clean and once
+with the flight-test troubles the paper reports: INS noise of 1 m and 0.05° and a 50 ms offset
+between image and metadata), runs ``skysense run`` on each for ``paper.yaml`` and
+``default.yaml`` at 50 and 200 m baseline, with the clip's masks (``--mask-source truth``) and,
+given ``--model``, with a segmenter, each run in its own process so its peak memory is its own.
+It writes one table (markdown and JSON): inside share closer than 7 km and farther than 11 km,
+first inside distance, share of outliers over 1 km, median / p95 iteration time at the clip's
+size, the time between sample frames, peak memory and its growth over the run; and checks the
+bars of issue 6 (real time everywhere; default.yaml at 200 m: >= 90 % inside below 7 km and
+the first inside cell beyond 10 km).
+
+``--ablate`` also runs default.yaml with each improvement flipped in turn (truth masks, at
+``--ablate-baselines``), which is how the switches in default.yaml were chosen.
+
+Examples:
+    python benchmarks/bench_pipeline.py --quick --out bench-out/pipeline
+    python benchmarks/bench_pipeline.py --model model.onnx --ablate --out bench-out/pipeline
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+SKYSENSE = [sys.executable, "-m", "skysense.cli"]
+SCENARIO = ROOT / "configs" / "scenarios" / "paper-approach.yaml"
+
+#: improvement name -> (the setting that turns it on, the paper's setting)
+IMPROVEMENTS = {
+    "absolute_poses": ("triangulation.absolute_poses", True, False),
+    "min_angle": ("triangulation.min_angle_deg", 0.3, 0.0),
+    "merge_duplicates": ("filters.merge_duplicates_px", 2.0, 0.0),
+    "decay_visible_only": ("grid.decay_visible_only", True, False),
+    "free_occluded_2d": ("grid.free_occluded_2d", True, False),
+}
+
+
+def ablations() -> list[tuple[str, dict]]:
+    """default.yaml with each improvement flipped: off where default.yaml has it on, and on
+    where default.yaml left it off (so both decisions are measured)."""
+    base = yaml.safe_load((ROOT / "configs" / "pipeline" / "default.yaml").read_text())
+    out = []
+    for name, (dotted, on, off) in IMPROVEMENTS.items():
+        sect, key = dotted.split(".")
+        is_on = base[sect][key] != off
+        out.append((f"default {'−' if is_on else '+'} {name}", {dotted: off if is_on else on}))
+    return out
+
+
+def render(
+    out: Path, speed_kt: float, noisy: bool, fps: float, max_frames: int | None, workers: int
+) -> Path:
+    """Render (or reuse) one paper-approach clip."""
+    name = f"clip{speed_kt:.0f}{'_noisy' if noisy else ''}_fps{fps:g}"
+    clip = out / "clips" / name
+    if (clip / "meta.csv").is_file():
+        return clip
+    scen = yaml.safe_load(SCENARIO.read_text())
+    if noisy:
+        scen["ins_noise"] = {"position_m": 1.0, "attitude_deg": 0.05}
+        scen["time_offset_s"] = 0.05
+    scen_path = out / "clips" / f"{name}.yaml"
+    scen_path.parent.mkdir(parents=True, exist_ok=True)
+    scen_path.write_text(yaml.safe_dump(scen, sort_keys=False))
+    cmd = [
+        *SKYSENSE,
+        "sim",
+        "clip",
+        "--scenario",
+        str(scen_path),
+        "--speed-kt",
+        str(speed_kt),
+        "--fps",
+        str(fps),
+        "--workers",
+        str(workers),
+        "--out",
+        str(clip),
+    ]
+    if max_frames:
+        cmd += ["--max-frames", str(max_frames)]
+    print("render", name, flush=True)
+    subprocess.run(cmd, check=True, stderr=subprocess.DEVNULL)
+    return clip
+
+
+def run_one(
+    clip: Path,
+    out: Path,
+    config: str,
+    baseline: float,
+    masks: str,
+    model: str | None,
+    overrides: dict | None = None,
+) -> dict:
+    """One ``skysense run`` in its own process; returns its metrics and the RSS growth."""
+    cfg_arg = config
+    if overrides:
+        base = yaml.safe_load((ROOT / "configs" / "pipeline" / f"{config}.yaml").read_text())
+        for dotted, value in overrides.items():
+            sect, key = dotted.split(".")
+            base[sect][key] = value
+        cfg_path = out.parent / f"{out.name}.yaml"
+        cfg_path.parent.mkdir(parents=True, exist_ok=True)
+        cfg_path.write_text(yaml.safe_dump(base, sort_keys=False))
+        cfg_arg = str(cfg_path)
+    cmd = [
+        *SKYSENSE,
+        "run",
+        "--clip",
+        str(clip),
+        "--config",
+        cfg_arg,
+        "--baseline-m",
+        str(baseline),
+        "--out",
+        str(out),
+        "--no-report",
+    ]
+    cmd += ["--model", model] if masks == "model" else ["--mask-source", "truth"]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+    m = json.loads((out / "metrics.json").read_text())
+    m["wall_s"] = time.perf_counter() - t0
+    import csv
+
+    with open(out / "iterations.csv") as fh:
+        rss = [float(r["rss_mb"]) for r in csv.DictReader(fh) if r.get("rss_mb")]
+    # growth: the last quarter's mean over the second quarter's (after warm-up)
+    if len(rss) >= 8:
+        q = len(rss) // 4
+        m["rss_growth_mb"] = sum(rss[-q:]) / q - sum(rss[q : 2 * q]) / q
+    else:
+        m["rss_growth_mb"] = None
+    return m
+
+
+def _f(v: object, scale: float = 1.0, digits: int = 1, pct: bool = False) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—"
+    return f"{100 * float(v):.{digits}f} %" if pct else f"{float(v) * scale:.{digits}f}"
+
+
+HEADER = (
+    "| config | kt | baseline m | masks | INS noise + 50 ms | inside < 7 km | inside > 11 km | "
+    "first inside km | outliers > 1 km | it. median ms | it. p95 ms | between samples ms | "
+    "real time | peak MB | RSS growth MB |"
+)
+
+
+def table_row(r: dict) -> str:
+    m = r["metrics"]
+    rt = (
+        m.get("iteration_ms_median") is not None
+        and m["iteration_ms_median"] < m["sample_interval_ms_median"]
+    )
+    noisy = "yes" if r["noisy"] else "no"
+    return (
+        f"| {r['label']} | {r['speed']:.0f} | {r['baseline']:.0f} | {r['masks']} | {noisy} | "
+        f"{_f(m.get('inside_share_lt7km'), pct=True)} | "
+        f"{_f(m.get('inside_share_gt11km'), pct=True)} | "
+        f"{_f(m.get('first_inside_m'), 1e-3)} | {_f(m.get('outliers_gt1km_share'), pct=True)} | "
+        f"{_f(m.get('iteration_ms_median'), digits=0)} | "
+        f"{_f(m.get('iteration_ms_p95'), digits=0)} | "
+        f"{_f(m.get('sample_interval_ms_median'), digits=0)} | {'yes' if rt else 'NO'} | "
+        f"{_f(m.get('peak_rss_mb'), digits=0)} | {_f(m.get('rss_growth_mb'), digits=1)} |"
+    )
+
+
+def check_bars(results: list[dict]) -> list[str]:
+    """Issue 6's bars, one line each."""
+    lines = []
+    for r in results:
+        m = r["metrics"]
+        med, gap = m.get("iteration_ms_median"), m.get("sample_interval_ms_median")
+        if med is not None and gap is not None and med >= gap:
+            lines.append(
+                f"FAIL real time: {r['label']} {r['speed']:.0f} kt {r['baseline']:.0f} m "
+                f"({med:.0f} ms >= {gap:.0f} ms)"
+            )
+        if m.get("peak_rss_mb") and m["peak_rss_mb"] >= 1500:
+            lines.append(f"FAIL memory: {r['label']} peak {m['peak_rss_mb']:.0f} MB")
+        if (
+            r["label"] == "default"
+            and r["baseline"] == 200
+            and not r["noisy"]
+            and r["masks"] == "truth"
+        ):
+            share, first = m.get("inside_share_lt7km"), m.get("first_inside_m")
+            ok = share is not None and share >= 0.9 and first is not None and first > 10000
+            lines.append(
+                f"{'PASS' if ok else 'FAIL'} default 200 m {r['speed']:.0f} kt: inside < 7 km "
+                f"{_f(share, pct=True)} (>= 90 %), first inside {_f(first, 1e-3)} km (> 10 km)"
+            )
+    if not any(line.startswith("FAIL real time") for line in lines):
+        lines.append("PASS real time in every configuration")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "bench-out" / "pipeline")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="250 kt only, rendered at 2.5 fps (51 m between frames, the 10 fps 50 m timing), "
+        "at most --max-frames frames; no noisy clip unless --noisy",
+    )
+    ap.add_argument("--max-frames", type=int, default=None)
+    ap.add_argument(
+        "--model", default=None, help="also run with this segmenter (.onnx or 'classical')"
+    )
+    ap.add_argument("--noisy", action="store_true", help="in --quick mode, add the noisy clip")
+    ap.add_argument(
+        "--ablate", action="store_true", help="default.yaml with each improvement flipped"
+    )
+    ap.add_argument("--ablate-baselines", default="200", help="baselines of the ablation runs")
+    ap.add_argument("--skip-main", action="store_true", help="only the ablation runs")
+    ap.add_argument("--configs", default="paper,default")
+    ap.add_argument("--baselines", default="50,200")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    speeds = (250.0,) if args.quick else (70.0, 250.0)
+    fps = 2.5 if args.quick else 10.0
+    max_frames = args.max_frames or (270 if args.quick else None)
+    noisy_set = (False, True) if (not args.quick or args.noisy) else (False,)
+    masks_set = ("truth",) + (("model",) if args.model else ())
+    results = []
+    for speed in speeds:
+        for noisy in noisy_set:
+            clip = render(out, speed, noisy, fps, max_frames, args.workers)
+            for label in [] if args.skip_main else args.configs.split(","):
+                for baseline in (float(b) for b in args.baselines.split(",")):
+                    for masks in masks_set:
+                        tag = "_noisy" if noisy else ""
+                        name = f"{label}_{speed:.0f}kt_{baseline:.0f}m_{masks}{tag}"
+                        print("run", name, flush=True)
+                        m = run_one(clip, out / "runs" / name, label, baseline, masks, args.model)
+                        results.append(
+                            {
+                                "label": label,
+                                "speed": speed,
+                                "baseline": baseline,
+                                "masks": masks,
+                                "noisy": noisy,
+                                "metrics": m,
+                            }
+                        )
+                        print(table_row(results[-1]), flush=True)
+            if not args.ablate:
+                continue
+            for baseline in (float(b) for b in args.ablate_baselines.split(",")):
+                for label, ov in ablations():
+                    tag = label.replace(" ", "").replace("−", "-no-").replace("+", "-with-")
+                    name = f"{tag}_{speed:.0f}kt_{baseline:.0f}m_truth{'_noisy' if noisy else ''}"
+                    print("run", name, flush=True)
+                    m = run_one(clip, out / "runs" / name, "default", baseline, "truth", None, ov)
+                    results.append(
+                        {
+                            "label": label,
+                            "speed": speed,
+                            "baseline": baseline,
+                            "masks": "truth",
+                            "noisy": noisy,
+                            "metrics": m,
+                        }
+                    )
+                    print(table_row(results[-1]), flush=True)
+    sep = "|" + "---|" * (HEADER.count("|") - 1)
+    text = "\n".join([HEADER, sep, *(table_row(r) for r in results)])
+    bars = check_bars(results)
+    note = (
+        f"\n\nclips: paper-approach at {fps:g} fps{' (quick)' if args.quick else ''}, "
+        f"{max_frames or 'all'} frames; machine: {sys.platform}\n\n"
+        + "\n".join(f"- {b}" for b in bars)
+        + "\n"
+    )
+    (out / "bench_pipeline.md").write_text(text + note)
+    (out / "bench_pipeline.json").write_text(json.dumps(results, indent=1, default=str))
+    print(text + note)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
