@@ -12,7 +12,8 @@ Ours comes from ``--weights`` (a skysense checkpoint) or, without it, a randomly
 
 Usage:
     .venv/bin/python benchmarks/bench_runtime.py [--weights runs/train/best.pt] [--runs 100]
-        [--warmup 10] [--threads 2] [--rounds 2] [--json bench-out/bench_runtime.json]
+        [--warmup 10] [--threads 2] [--rounds 2] [--image frame.png]
+        [--json bench-out/bench_runtime.json]
 """
 
 from __future__ import annotations
@@ -40,16 +41,18 @@ def _peak_rss_mb() -> float:
     return float("nan")
 
 
-def measure(model: str, runs: int, warmup: int, threads: int) -> dict:
+def measure(model: str, runs: int, warmup: int, threads: int, image: str | None = None) -> dict:
     """Time one model in this (fresh) process: run with ``--measure``."""
+    import cv2
     import numpy as np
 
     from skysense.inference import Segmenter
 
-    rng = np.random.default_rng(0)
-    import cv2
-
-    img = cv2.GaussianBlur(rng.integers(0, 256, (IMGSZ, IMGSZ, 3), dtype=np.uint8), (0, 0), 4)
+    if image:
+        img = cv2.resize(cv2.imread(image), (IMGSZ, IMGSZ), interpolation=cv2.INTER_AREA)
+    else:
+        rng = np.random.default_rng(0)
+        img = cv2.GaussianBlur(rng.integers(0, 256, (IMGSZ, IMGSZ, 3), dtype=np.uint8), (0, 0), 4)
     seg = Segmenter(model, conf=0.25, iou=0.7, threads=threads)
     x, _ = seg.preprocess(img)
     feed = {seg._input_name: x[None]}
@@ -122,6 +125,8 @@ def export_ultralytics(tmp: Path, out: Path) -> Path:
 def _measure_in_subprocess(model: Path, args: argparse.Namespace) -> dict:
     cmd = [sys.executable, __file__, "--measure", str(model), "--runs", str(args.runs),
            "--warmup", str(args.warmup), "--threads", str(args.threads)]
+    if args.image:
+        cmd += ["--image", str(args.image)]
     run = subprocess.run(cmd, capture_output=True, text=True, check=True, timeout=1200)
     return json.loads(run.stdout.strip().splitlines()[-1])
 
@@ -135,10 +140,13 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--image", type=Path, default=None,
+                    help="frame to segment, resized to 640x640 (default: blurred noise)")
     ap.add_argument("--measure", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.measure:
-        print(json.dumps(measure(args.measure, args.runs, args.warmup, args.threads)))
+        print(json.dumps(measure(args.measure, args.runs, args.warmup, args.threads,
+                                 str(args.image) if args.image else None)))
         return
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)

@@ -13,15 +13,20 @@ onnx = pytest.importorskip("onnx")
 from skysense.cli import main  # noqa: E402
 from skysense.inference import Segmenter  # noqa: E402
 from skysense.training.checkpoint import model_config_dict, save_checkpoint  # noqa: E402
-from skysense.training.config import resolve_model_config  # noqa: E402
+from skysense.training.config import (  # noqa: E402
+    CONFIG_ROOT,
+    load_train_config,
+    resolve_model_config,
+)
 from skysense.training.model import create_model  # noqa: E402
 
 IMGSZ = 64
 
 
 def _smallest_model_config():
-    """The smallest shipped model config (the CI model's), sized for one class."""
-    return resolve_model_config("n").for_data(nc=1, in_channels=3)
+    """The CI recipe's model (configs/train/ci.yaml: the smallest shipped one), one class."""
+    recipe = load_train_config(CONFIG_ROOT / "train" / "ci.yaml")
+    return resolve_model_config(recipe.model).for_data(nc=1, in_channels=3)
 
 
 @pytest.fixture(scope="module")

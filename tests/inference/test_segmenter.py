@@ -235,3 +235,5 @@ def test_bad_images_raise(tmp_path, raw_model) -> None:
         seg(np.zeros((8, 8, 3), np.float32))
     with pytest.raises(ShapeError):
         seg(np.zeros((8, 8, 2), np.uint8))
+    with pytest.raises(DataError, match="empty"):
+        seg(np.zeros((0, 8, 3), np.uint8))

@@ -156,6 +156,10 @@ class Segmenter:
                                    self.path)
         if h and w:
             self.input_shape = (h, w)
+            asked = (imgsz, imgsz) if isinstance(imgsz, int) else imgsz
+            if asked is not None and tuple(asked) != (h, w):
+                log.warning("%s has a static %dx%d input; ignoring imgsz=%s", self.path.name,
+                            h, w, imgsz)
         else:
             size = imgsz if imgsz is not None else md.imgsz or _DEFAULT_IMGSZ
             self.input_shape = ((size, size) if isinstance(size, int)
@@ -273,6 +277,8 @@ class Segmenter:
             raise DataError(f"expected an image array or path, got {type(image).__name__}")
         if image.dtype != np.uint8:
             raise DataError(f"expected a uint8 image, got {image.dtype}")
+        if image.ndim >= 2 and min(image.shape[:2]) == 0:
+            raise DataError(f"empty image of shape {image.shape}")
         if image.ndim == 3 and image.shape[2] == 1:
             image = image[..., 0]
         if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] in (3, 4))):
