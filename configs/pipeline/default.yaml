@@ -1,6 +1,6 @@
 # skysense's default pipeline: the paper's (configs/pipeline/paper.yaml) plus the improvements
-# of DESIGN.md "The estimation pipeline" that measurably helped in benchmarks/bench_pipeline.py.
-# Each improvement has its own switch; the comment says what the benchmark showed.
+# of DESIGN.md "The estimation pipeline" that measurably helped in benchmarks/bench_pipeline.py
+# (quick mode: paper-approach at 250 kt; --ablate flips each switch). Each has its own switch.
 name: default
 sampling:
   baseline_m: 200.0
@@ -22,11 +22,17 @@ filters:
   contour: true
   ransac: true
   ransac_px: 10.0
-  merge_duplicates_px: 2.0      # improvement: duplicates across parallel tracks merged
+  # ON: duplicates across parallel tracks merged. Off at 50 m: outliers > 1 km 12 % (vs 0 %),
+  # inside < 7 km 98.4 % (vs 99.5 %), and 3x the iteration time (no longer real time).
+  merge_duplicates_px: 2.0
 triangulation:
-  absolute_poses: false         # improvement (off: no measurable change, see below): absolute poses
+  # OFF: absolute poses for every view. The paper's poses relative to the initial frame are
+  # the same projective geometry in float64; the benchmark showed identical figures.
+  absolute_poses: false
   refine: true
-  min_angle_deg: 0.3            # improvement: points whose rays meet flatter are held back
+  # ON: points whose rays meet flatter than this are held back (focus of expansion). Off at
+  # 50 m: inside > 11 km 89 % (vs 100 %); at 200 m no change.
+  min_angle_deg: 0.3
 plausibility:
   max_reprojection_px: 10.0
   max_range_m: 20000.0
@@ -40,10 +46,16 @@ grid:
   gain: 0.25
   decay: 0.75
   occupied: 0.5
-  decay_visible_only: true      # improvement: only cells the camera could see decay
-  free_occluded_2d: true        # improvement: free and occluded cells in the 2D grid
+  # ON: only cells the camera could see decay. Off: inside < 7 km 98.8 % (vs 99.3 %) at 200 m,
+  # 99.2 % (vs 99.5 %) at 50 m; memory stays bounded by extent_m.
+  decay_visible_only: true
+  # ON: free and occluded/outside-view cells in the 2D grid (figure 3a's white and orange).
+  # Display only: the 3D metrics are identical either way.
+  free_occluded_2d: true
   min_p: 0.001
   extent_m: 30000.0
 wind:
-  remove: false                 # improvement (needs the wind): set ned_ms and turn on
+  # ON, but a no-op until a wind is given (ned_ms here or skysense run --wind-ned N,E,D). With a
+  # 9.4 m/s wind at 70 kt, 200 m: inside > 11 km 97 % (vs 0 %), < 7 km 77 % (vs 0 %).
+  remove: true
   ned_ms: [0.0, 0.0, 0.0]

@@ -9,6 +9,7 @@ import pytest
 from skysense.geometry import Camera, Pose
 from skysense.inference.filters import fit_homography
 from skysense.inference.triangulation import (
+    air_mass_poses,
     project_points,
     refine_points,
     reprojection_errors,
@@ -142,3 +143,18 @@ def test_homography_matches_kornia_dlt_on_inliers() -> None:
     ours = g @ (h / h[2, 2]).T
     kor = g @ hk.T
     assert np.abs(ours[:, :2] / ours[:, 2:] - kor[:, :2] / kor[:, 2:]).max() < 0.5
+
+
+def test_known_wind_removed_recovers_drifting_points() -> None:
+    rng = np.random.default_rng(7)
+    poses, pts = _scene(rng, n=50, views=6, dist=6000.0)
+    times = [i * 5.0 for i in range(6)]  # 200 m every 5 s: 70-kt-like
+    wind = np.array([5.0, -8.0, 0.0])
+    obs = np.stack([p.project(CAM, pts + wind * t)[0] for p, t in zip(poses, times, strict=True)])
+    now = times[-1]
+    P, rot, off = view_matrices(air_mass_poses(poses, times, now, wind), CAM, None)
+    fixed = triangulate_dlt(P, obs) @ rot.T + off
+    assert np.linalg.norm(fixed - (pts + wind * now), axis=1).max() < 1.0
+    P, rot, off = view_matrices(poses, CAM, None)
+    naive = triangulate_dlt(P, obs) @ rot.T + off
+    assert np.median(np.linalg.norm(naive - (pts + wind * now), axis=1)) > 100.0

@@ -34,6 +34,12 @@ import click
     help="Pipeline YAML, or 'paper' / 'default' for the shipped ones.",
 )
 @click.option("--baseline-m", type=float, default=None, help="Override sampling.baseline_m.")
+@click.option(
+    "--wind-ned",
+    default=None,
+    metavar="N,E,D",
+    help="Known wind at flight level, m/s (north, east, down): removed from cloud motion.",
+)
 @click.option("--out", required=True, type=click.Path(path_type=Path), help="Run folder to write.")
 @click.option("--max-frames", type=int, default=None, help="Stop after this many frames.")
 @click.option("--threads", type=int, default=None, help="onnxruntime threads (default: all cores).")
@@ -51,6 +57,7 @@ def run(
     baseline_m: float | None,
     out: Path,
     max_frames: int | None,
+    wind_ned: str | None,
     threads: int | None,
     no_report: bool,
     seed: int,
@@ -80,7 +87,19 @@ def run(
         raise click.UsageError("--mask-source model needs --model FILE.onnx")
     if source == "truth" and model is not None:
         raise click.UsageError("--model and --mask-source truth exclude each other")
-    overrides = {"sampling.baseline_m": baseline_m} if baseline_m is not None else None
+    overrides: dict = {}
+    if baseline_m is not None:
+        overrides["sampling.baseline_m"] = baseline_m
+    if wind_ned is not None:
+        try:
+            wind = [float(v) for v in wind_ned.split(",")]
+        except ValueError:
+            wind = []
+        if len(wind) != 3:
+            raise click.BadParameter(
+                f"expected three numbers N,E,D, got {wind_ned!r}", param_hint="--wind-ned"
+            )
+        overrides["wind.remove"], overrides["wind.ned_ms"] = True, wind
     config = load_pipeline_config(config_path, overrides=overrides)
     clip = read_clip(clip_dir)
     segmenter = None

@@ -30,11 +30,13 @@ from skysense.inference.plausibility import check_points
 from skysense.inference.result import Segmentation
 from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks
 from skysense.inference.triangulation import (
+    air_mass_poses,
     refine_points,
     triangulate_dlt,
     triangulation_angles,
     view_matrices,
 )
+from skysense.inference.visibility import heading, visible_2d, visible_3d
 
 #: the counters of one iteration, named as iterations.csv names them (DESIGN.md "Runs").
 COUNT_KEYS = (
@@ -290,19 +292,11 @@ class Pipeline:
             self._next_track_id += 1
 
     def _view_poses(self, tr: Track, t_now: float) -> list[Pose]:
-        """The track's poses, moved into the air mass's frame when known wind is removed.
-
-        A cloud drifting with wind w sits at X + w (t − t_now) at time t; shifting each camera
-        centre by w (t_now − t) makes the cloud still, and the points come out where the cloud
-        is now.
-        """
+        """The track's poses, moved into the air mass's frame when known wind is removed."""
         wind = self.config.wind
         if not wind.remove or not any(wind.ned_ms):
             return tr.poses
-        w = np.asarray(wind.ned_ms, float)
-        return [
-            Pose(p.R_nc, p.C + w * (t_now - tk)) for p, tk in zip(tr.poses, tr.times, strict=True)
-        ]
+        return air_mass_poses(tr.poses, tr.times, t_now, np.asarray(wind.ned_ms, float))
 
     def _triangulate(self, pose: Pose, t: float, c: dict[str, int]) -> np.ndarray:
         """Stages 5–7: triangulate every track, test plausibility, cluster; returns NED points."""
@@ -355,33 +349,13 @@ class Pipeline:
         g = self.config.grid
         d3 = d2 = None
         if g.decay_visible_only:
-            d3 = lambda cen: self.visible_3d(cen, pose)  # noqa: E731
-            d2 = lambda cen: self.visible_2d(cen, pose)  # noqa: E731
+            rng = self.config.plausibility.max_range_m
+            d3 = lambda cen: visible_3d(cen, pose, self.camera, rng)  # noqa: E731
+            d2 = lambda cen: visible_2d(cen, pose, self.camera, rng)  # noqa: E731
         self.grid3d.update(points, d3, pose.C[:2])
         self.grid2d.update(points[:, :2], d2, pose.C[:2])
 
-    # --- visibility and display ----------------------------------------------------------
-
-    def visible_3d(self, centres: np.ndarray, pose: Pose) -> np.ndarray:
-        """Which NED points the camera sees: in front, inside the image, within range."""
-        px, front = pose.project(self.camera, centres)
-        near = np.linalg.norm(centres - pose.C, axis=1) <= self.config.plausibility.max_range_m
-        return front & self.camera.in_image(px) & near
-
-    def heading(self, pose: Pose) -> float:
-        """The optical axis's azimuth in the (north, east) plane, radians."""
-        ax = pose.optical_axis
-        return float(math.atan2(ax[1], ax[0]))
-
-    def visible_2d(self, centres_ne: np.ndarray, pose: Pose) -> np.ndarray:
-        """Which (north, east) cells lie in the horizontal field of view and within range."""
-        d = np.asarray(centres_ne, float) - pose.C[:2]
-        az = np.arctan2(d[:, 1], d[:, 0])
-        daz = np.angle(np.exp(1j * (az - self.heading(pose))))
-        hfov = math.radians(self.camera.fov_deg[0])
-        return (np.abs(daz) <= hfov / 2.0) & (
-            np.hypot(d[:, 0], d[:, 1]) <= self.config.plausibility.max_range_m
-        )
+    # --- display ------------------------------------------------------------------------
 
     def radar(self, pose: Pose, half_extent_m: float = 20000.0) -> dict[str, np.ndarray]:
         """The 2D grid around the aircraft as the paper's figure 3a shows it.
@@ -398,7 +372,7 @@ class Pipeline:
             k0,
             g.cell_m,
             pose.C[:2],
-            self.heading(pose),
+            heading(pose),
             math.radians(self.camera.fov_deg[0]),
             self.config.plausibility.max_range_m,
             g.occupied,
@@ -409,5 +383,5 @@ class Pipeline:
             "state2d": state,
             "k0": k0,
             "aircraft_ne": pose.C[:2].copy(),
-            "heading_rad": np.array(self.heading(pose)),
+            "heading_rad": np.array(heading(pose)),
         }

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import resource
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -38,17 +37,13 @@ from skysense.geometry import KNOT_MS
 from skysense.inference.config import PipelineConfig
 from skysense.inference.critical import critical_distance
 from skysense.inference.grid import write_octomap
-from skysense.inference.pipeline import Pipeline, Update
+from skysense.inference.pipeline import Pipeline
+from skysense.inference.recording import SNAPSHOT_DISTANCES_M, RunRecorder, peak_rss_mb
 from skysense.inference.result import Segmentation
 from skysense.metrics.estimation import (
-    cells_vs_truth,
     estimation_summary,
-    nearest_centre_distance,
-    outlier_bins,
 )
 
-SNAPSHOT_DISTANCES_M = (12000.0, 8000.0, 4000.0)  #: the paper's figure 11 shows 12 and 8 km
-SNAPSHOT_TOLERANCE_M = 1500.0
 LEGAL_DISTANCE_M = 1500.0  #: the paper's minimum horizontal distance to clouds (section 2.1.1)
 
 
@@ -59,22 +54,6 @@ class RunResult:
     out: Path
     metrics: dict
     rows: list[dict] = field(default_factory=list)
-
-
-def current_rss_mb() -> float:
-    """This process's resident memory now, MiB (Linux /proc; NaN elsewhere)."""
-    try:
-        with open("/proc/self/statm") as fh:
-            pages = int(fh.read().split()[1])
-        return pages * resource.getpagesize() / 2**20
-    except (OSError, ValueError, IndexError):
-        return math.nan
-
-
-def peak_rss_mb() -> float:
-    """This process's peak resident memory, MiB."""
-    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return kb / 1024.0 if sys.platform != "darwin" else kb / 2**20
 
 
 def read_image(path: Path | None) -> np.ndarray | None:
@@ -110,55 +89,6 @@ def preflight(
             if img is not None:
                 segmenter(img)  # a model that cannot take these frames raises here, before the run
                 return
-
-
-def _iteration_row(
-    up: Update,
-    pipe: Pipeline,
-    lo: np.ndarray | None,
-    hi: np.ndarray | None,
-    centres: np.ndarray | None,
-) -> dict:
-    row: dict = {
-        "frame": up.frame,
-        "t": up.t,
-        "baseline_m": up.baseline_m,
-        **up.counts,
-        "density": up.density,
-        "iteration_ms": up.iteration_ms,
-        "segment_ms": up.segment_ms,
-        "north_m": float(up.pose.C[0]),
-        "east_m": float(up.pose.C[1]),
-        "down_m": float(up.pose.C[2]),
-    }
-    keys, _ = pipe.grid3d.occupied()
-    row["occupied_cells"] = len(keys)
-    row["occupied_cells_2d"] = len(pipe.grid2d.occupied()[0])
-    if lo is not None:
-        inside, dist = cells_vs_truth(pipe.grid3d.centres(keys), pipe.config.grid.cell_m, lo, hi)
-        row["inside_cells"] = int(inside.sum())
-        row["outside_cells"] = int((~inside).sum())
-        row.update(outlier_bins(dist[~inside]))
-        row["dist_nearest_cloud_m"] = nearest_centre_distance(up.pose.C, centres)
-    else:
-        row["dist_nearest_cloud_m"] = math.nan
-    row["rss_mb"] = current_rss_mb()
-    return row
-
-
-def _snapshot(pipe: Pipeline, up: Update, label: str, dist: float) -> dict[str, np.ndarray]:
-    keys, p = pipe.grid3d.occupied()
-    radar = pipe.radar(up.pose)
-    return {
-        "label": np.array(label),
-        "frame": np.array(up.frame),
-        "t": np.array(up.t),
-        "dist_m": np.array(dist),
-        "C": up.pose.C.copy(),
-        "keys3d": keys,
-        "p3d": p,
-        **radar,
-    }
 
 
 def run_clip(
@@ -205,7 +135,7 @@ def run_clip(
         rng=rng if rng is not None else np.random.default_rng(0),
     )
     meta = clip.meta if max_frames is None else clip.meta[:max_frames]
-    rec = _Recorder(pipe, clip, snapshot_m, len(meta))
+    rec = RunRecorder(pipe, clip, snapshot_m, len(meta))
     bar = None
     if show_progress:
         from tqdm import tqdm
@@ -257,82 +187,6 @@ def _load_inputs(
     if m is None:  # a frame without its mask cannot be used with --mask-source truth
         return None, None, fpath is None
     return image, (m if m.ndim == 2 else m[..., 0]) > 0, False
-
-
-class _Recorder:
-    """Collects a run's iteration rows, skip counts, travelled distance and grid snapshots."""
-
-    def __init__(
-        self, pipe: Pipeline, clip: Clip, snapshot_m: Sequence[float], n_frames: int
-    ) -> None:
-        self.pipe = pipe
-        self.rows: list[dict] = []
-        self.snaps: list[dict[str, np.ndarray]] = []
-        self.skipped = {"metadata": 0, "frame": 0}
-        self.lo = self.hi = self.centres = None
-        if clip.truth:
-            self.lo = np.stack([c.lo for c in clip.truth])
-            self.hi = np.stack([c.hi for c in clip.truth])
-            self.centres = np.stack([np.asarray(c.center_ned) for c in clip.truth])
-        self.pending = sorted(snapshot_m, reverse=True) if clip.truth else []
-        self.thirds = [] if clip.truth else [n_frames // 3, 2 * n_frames // 3]
-        self.travelled, self.t_first, self.t_last = 0.0, math.nan, math.nan
-        self.c_prev: np.ndarray | None = None
-        self.last: Update | None = None
-        self.peak_cells, self.peak = 0, None
-
-    def add(self, i: int, up: Update, missing: bool) -> None:
-        """Record one step's result (``missing``: its frame file does not exist)."""
-        if up.skipped:
-            self.skipped[up.skip_reason] += 1
-        elif missing and up.pose is not None:
-            self.skipped["frame"] += (
-                1  # a missing file counts even where the pipeline would not read it
-            )
-        if up.pose is not None and not up.skipped:
-            if self.c_prev is not None:
-                self.travelled += float(np.linalg.norm(up.pose.C - self.c_prev))
-            self.c_prev = up.pose.C.copy()
-            self.t_first = up.t if math.isnan(self.t_first) else self.t_first
-            self.t_last = up.t
-        if up.is_sample:
-            self._sample(i, up)
-
-    def _sample(self, i: int, up: Update) -> None:
-        r = _iteration_row(up, self.pipe, self.lo, self.hi, self.centres)
-        self.rows.append(r)
-        self.last = up
-        d = r["dist_nearest_cloud_m"]
-        while self.pending and math.isfinite(d) and d <= self.pending[0]:
-            target = self.pending.pop(0)
-            if d > target - SNAPSHOT_TOLERANCE_M:  # a target the clip starts inside is left out
-                self.snaps.append(_snapshot(self.pipe, up, f"{d / 1000:.1f} km", d))
-        if r["occupied_cells"] > self.peak_cells:
-            self.peak_cells, self.peak = (
-                r["occupied_cells"],
-                _snapshot(self.pipe, up, "most occupied cells", d),
-            )
-        while self.thirds and i >= self.thirds[0]:
-            self.thirds.pop(0)
-            self.snaps.append(_snapshot(self.pipe, up, f"t = {up.t:.0f} s", d))
-
-    def finish(self) -> list[dict[str, np.ndarray]]:
-        """The snapshots, with the fullest one and the last one added."""
-        if self.peak is not None:
-            self.snaps.append(self.peak)
-        if self.last is not None:
-            self.snaps.append(
-                _snapshot(self.pipe, self.last, "end", self.rows[-1]["dist_nearest_cloud_m"])
-            )
-        return self.snaps
-
-    def speed_ms(self) -> float:
-        """Mean speed over the clip, m/s."""
-        return (
-            self.travelled / (self.t_last - self.t_first)
-            if self.t_last > self.t_first
-            else math.nan
-        )
 
 
 def _metrics(

@@ -143,6 +143,19 @@ def triangulation_angles(centres: np.ndarray, X: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0)))
 
 
+def air_mass_poses(
+    poses: Sequence[Pose], times: Sequence[float], t_now: float, wind_ned: np.ndarray
+) -> list[Pose]:
+    """Camera poses in the frame of an air mass drifting with ``wind_ned`` (m/s), at ``t_now``.
+
+    A cloud drifting with the wind sits at ``X + w (t − t_now)`` at time t; moving each camera
+    centre by ``w (t_now − t)`` holds the cloud still, so triangulation returns where the cloud
+    is at ``t_now``.
+    """
+    w = np.asarray(wind_ned, float)
+    return [Pose(p.R_nc, p.C + w * (t_now - tk)) for p, tk in zip(poses, times, strict=True)]
+
+
 def view_matrices(
     poses: Sequence[Pose], camera: Camera, reference: Pose | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
