@@ -334,3 +334,16 @@ def test_backward_time_and_missing_intrinsics_fail_before_the_run(
     )
     assert "intrinsics" in capsys.readouterr().err
     assert not (tmp_path / "r" / "metrics.json").exists()
+
+
+def test_truth_drifts_with_the_clips_wind(tmp_path: Path) -> None:
+    from skysense.inference.recording import truth_drift
+
+    clip_dir = make_clip(tmp_path / "c", frames=2, size=(160, 120))
+    assert truth_drift(read_clip(clip_dir))[0].tolist() == [0.0, 0.0, 0.0]
+    text = (clip_dir / "clip.yaml").read_text()
+    (clip_dir / "clip.yaml").write_text(
+        text + "wind_ned: [5.0, -8.0, 0.0]\nsim: {truth_time_s: 2.0}\n"
+    )
+    w, t0 = truth_drift(read_clip(clip_dir))
+    assert w.tolist() == [5.0, -8.0, 0.0] and t0 == 2.0
