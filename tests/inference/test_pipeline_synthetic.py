@@ -123,6 +123,9 @@ def test_pipeline_places_points_in_the_truth_boxes(clip_dir: Path) -> None:
             up = pipe.step(img, row, mask)
             assert up.is_sample
             samples += 1
+            # bounded: at most max_tracks tracks, none with more than max_frames_per_track views
+            assert len(pipe.tracks) <= cfg.tracking.max_tracks
+            assert all(t.n_views < cfg.tracking.max_frames_per_track for t in pipe.tracks)
             pts.append(up.points)
         else:
             assert not pipe.step(None, row).is_sample
