@@ -14,6 +14,9 @@ the first inside cell beyond 10 km).
 ``--ablate`` also runs default.yaml with each improvement flipped in turn (truth masks, at
 ``--ablate-baselines``), which is how the switches in default.yaml were chosen.
 
+The full run renders about 10,700 frames (70 kt: ~4,200 per clip; 250 kt: ~1,200; each clean
+and noisy) at 10 fps, hours on a 2-core machine; clips are reused from ``OUT/clips``.
+
 Examples:
     python benchmarks/bench_pipeline.py --quick --out bench-out/pipeline
     python benchmarks/bench_pipeline.py --model model.onnx --ablate --out bench-out/pipeline
@@ -218,6 +221,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--max-frames", type=int, default=None)
     ap.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="render at this frame rate (default 10, the paper's; 2.5 in --quick)",
+    )
+    ap.add_argument(
         "--model", default=None, help="also run with this segmenter (.onnx or 'classical')"
     )
     ap.add_argument("--noisy", action="store_true", help="in --quick mode, add the noisy clip")
@@ -233,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     speeds = (250.0,) if args.quick else (70.0, 250.0)
-    fps = 2.5 if args.quick else 10.0
+    fps = args.fps or (2.5 if args.quick else 10.0)
     max_frames = args.max_frames or (270 if args.quick else None)
     noisy_set = (False, True) if (not args.quick or args.noisy) else (False,)
     masks_set = ("truth",) + (("model",) if args.model else ())
