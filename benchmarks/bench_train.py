@@ -68,8 +68,10 @@ def main() -> None:
     ap.add_argument("--n-val", type=int, default=300)
     ap.add_argument("--size", default="640x480")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = one per core)")
-    ap.add_argument("--val-during", type=int, default=40, help="val images scored each epoch")
+    ap.add_argument("--threads", type=int, default=0,
+                    help="torch threads (0 = calibrate 1 and one per core, keep the faster)")
+    ap.add_argument("--calib-steps", type=int, default=4)
+    ap.add_argument("--val-during", type=int, default=30, help="val images scored each epoch")
     ap.add_argument("--max-det", type=int, default=100)
     args = ap.parse_args()
 
@@ -94,17 +96,25 @@ def main() -> None:
         over["imgsz"] = args.imgsz
     cfg = load_train_config(args.config, overrides=over)
 
-    # calibration: a few steps and one small validation, to plan the epochs in the budget
-    calib = out / "calib"
-    shutil.rmtree(calib, ignore_errors=True)
-    steps = 6
-    ccfg = load_train_config(args.config, overrides={**over, "epochs": 1, "plot_samples": 0,
-                                                      "max_images": steps * cfg.batch})
+    # calibration: a few steps and one small validation per thread count, to pick the faster
+    # (on a shared machine one thread often beats two) and plan the epochs in the budget
     t0 = time.monotonic()
-    row = train(ccfg, data=data, out=calib, show_progress=False).history[0]
+    best = None
+    cores = torch.get_num_threads()
+    for threads in [args.threads] if args.threads else sorted({1, cores}):
+        calib = out / f"calib{threads}"
+        shutil.rmtree(calib, ignore_errors=True)
+        ccfg = load_train_config(args.config, overrides={
+            **over, "epochs": 1, "plot_samples": 0, "threads": threads,
+            "max_images": args.calib_steps * cfg.batch})
+        row = train(ccfg, data=data, out=calib, show_progress=False).history[0]
+        ips = row["images"] / row["train_s"]
+        print(f"calibration with {threads} thread(s): {ips:.2f} images/s", file=sys.stderr)
+        if best is None or ips > best[1]:
+            best = (threads, ips, row["time_s"] - row["train_s"])
     calib_s = time.monotonic() - t0
-    ips = steps * cfg.batch / row["train_s"]
-    val_s = row["time_s"] - row["train_s"]
+    threads, ips, val_s = best
+    over["threads"] = threads
     budget_s = args.minutes * 60
     epochs = max(1, math.floor(budget_s / (n_train / ips + val_s)))
     print(f"calibration: {ips:.1f} images/s, validation {val_s:.1f} s -> {epochs} epochs "
@@ -133,7 +143,7 @@ def main() -> None:
         "minutes": args.minutes, "epochs_planned": epochs, "epochs_done": len(result.history),
         "train_wall_s": wall, "train_step_s": trained, "images_per_s": images / max(trained, 1e-9),
         "calibration_s": calib_s, "peak_rss_mb": peak_train_mb,
-        "params": params, "torch_threads": torch.get_num_threads(),
+        "params": params, "torch_threads": threads,
         "model": {k: net[k] for k in (*KEYS, "box_mAP50")},
         "classical": {k: classical[k] for k in KEYS},
         "bar_mAP50": 0.6,

@@ -1,18 +1,52 @@
 """Validation during training: the EMA model segments the validation split and the metrics
-evaluator scores it (the same evaluator ``skysense eval`` uses)."""
+evaluator scores it (the same evaluator ``skysense eval`` uses).
+
+Each validation image is first shrunk to fit the network input (the letterbox's own resize,
+so the network sees exactly the same pixels) and its ground-truth masks with it; masks are
+then compared at that size instead of the original one. For a 640x480 image at imgsz 320 this
+is 4x fewer pixels to assemble and match, which matters because an early model puts
+``max_det`` large low-confidence masks on every image at conf 0.001. The figures are a proxy
+for model selection; ``skysense eval`` scores at the original resolution.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
+import cv2
+import numpy as np
 import torch
 from torch import nn
 
 from skysense.datasets.sample import Sample
+from skysense.formats.model import letterbox_params
 from skysense.inference.result import Segmentation
 from skysense.metrics import SegmentationEvaluator
 from skysense.training.predict import segment_batch
+
+
+def fit_sample(sample: Sample, imgsz: int) -> Sample:
+    """The sample resized as the letterbox would resize it for an (imgsz, imgsz) input, with
+    its masks (bilinear, > 0.5); samples that already fit are returned as they are."""
+    box = letterbox_params(sample.image.shape[:2], (imgsz, imgsz), scaleup=False)
+    new_h, new_w = box.new_shape
+    if (new_h, new_w) == sample.image.shape[:2]:
+        return sample
+    image = cv2.resize(sample.image, (new_w, new_h), interpolation=cv2.INTER_LINEAR)
+    masks = np.zeros((len(sample.masks), new_h, new_w), bool)
+    for i, m in enumerate(np.asarray(sample.masks)):
+        small = cv2.resize(m.astype(np.uint8) * 255, (new_w, new_h), interpolation=cv2.INTER_LINEAR)
+        masks[i] = small > 127
+    keep = masks.reshape(len(masks), -1).any(1) if len(masks) else np.zeros(0, bool)
+    return dataclasses.replace(
+        sample,
+        image=image,
+        masks=masks[keep],
+        classes=np.asarray(sample.classes)[keep],
+        polygons=[],
+    )
 
 
 def validate(
@@ -28,7 +62,7 @@ def validate(
     device: torch.device | str = "cpu",
     keep: int = 0,
 ) -> tuple[dict[str, Any], SegmentationEvaluator, list[tuple[Sample, Segmentation]]]:
-    """Segment every validation sample and evaluate.
+    """Segment every validation sample (fitted to the input size) and evaluate.
 
     Args:
         model: the (EMA) model; put in eval mode here and left so.
@@ -48,7 +82,9 @@ def validate(
     ev = SegmentationEvaluator(names, max_det=max_det)
     kept: list[tuple[Sample, Segmentation]] = []
     for start in range(0, len(samples), batch):
-        chunk = [samples[i] for i in range(start, min(start + batch, len(samples)))]
+        chunk = [
+            fit_sample(samples[i], imgsz) for i in range(start, min(start + batch, len(samples)))
+        ]
         preds = segment_batch(model, [s.image for s in chunk], imgsz, conf, iou, max_det, device)
         for s, p in zip(chunk, preds, strict=True):
             ev.process(s, p)
