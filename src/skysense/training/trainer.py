@@ -236,7 +236,9 @@ def _build_session(
     if ckpt is not None:
         _restore(s, ckpt)
     if info.distributed:
-        s.net = DDP(model)
+        s.net = (
+            DDP(model, device_ids=[info.device.index]) if info.device.type == "cuda" else DDP(model)
+        )
     return s
 
 
