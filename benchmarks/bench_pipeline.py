@@ -238,10 +238,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--configs", default="paper,default")
     ap.add_argument("--baselines", default="50,200")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--speeds", default=None, help="approach speeds in kt (default 70,250)")
+    ap.add_argument(
+        "--noisy-model",
+        action="store_true",
+        help="also run the segmenter on the noisy clips (default: truth masks only there)",
+    )
     args = ap.parse_args(argv)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     speeds = (250.0,) if args.quick else (70.0, 250.0)
+    if args.speeds:
+        speeds = tuple(float(v) for v in args.speeds.split(","))
     fps = args.fps or (2.5 if args.quick else 10.0)
     max_frames = args.max_frames or (270 if args.quick else None)
     noisy_set = (False, True) if (not args.quick or args.noisy) else (False,)
@@ -252,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
             clip = render(out, speed, noisy, fps, max_frames, args.workers)
             for label in [] if args.skip_main else args.configs.split(","):
                 for baseline in (float(b) for b in args.baselines.split(",")):
-                    for masks in masks_set:
+                    for masks in masks_set if not noisy or args.noisy_model else ("truth",):
                         tag = "_noisy" if noisy else ""
                         name = f"{label}_{speed:.0f}kt_{baseline:.0f}m_{masks}{tag}"
                         print("run", name, flush=True)

@@ -1,4 +1,4 @@
-"""Training benchmark: the "n" model on 1,000 synthetic images for a fixed wall-clock budget.
+"""Training benchmark: the "n" (or ``--model s``) model on 1,000 synthetic images, fixed budget.
 
 Renders (``skysense.sim.render_dataset``) or reuses 1,000 training + 300 held-out synthetic
 images, measures training throughput with a short calibration run, plans the number of epochs
@@ -26,8 +26,16 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-KEYS = ("precision", "recall", "mAP50", "mAP50_95", "pixel_iou", "pixel_precision",
-        "pixel_recall", "ms_per_image")
+KEYS = (
+    "precision",
+    "recall",
+    "mAP50",
+    "mAP50_95",
+    "pixel_iou",
+    "pixel_precision",
+    "pixel_recall",
+    "ms_per_image",
+)
 
 
 def _dataset(args: argparse.Namespace) -> Path:
@@ -64,12 +72,19 @@ def main() -> None:
     ap.add_argument("--data", default=None, help="reuse this dataset (train/ and val/ splits)")
     ap.add_argument("--config", default=str(REPO / "configs" / "train" / "cpu_small.yaml"))
     ap.add_argument("--imgsz", type=int, default=None, help="default: the recipe's")
+    ap.add_argument(
+        "--model", default=None, help="model size (configs/model/NAME.yaml); default: the recipe's"
+    )
     ap.add_argument("--n-train", type=int, default=1000)
     ap.add_argument("--n-val", type=int, default=300)
     ap.add_argument("--size", default="640x480")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--threads", type=int, default=0,
-                    help="torch threads (0 = calibrate 1 and one per core, keep the faster)")
+    ap.add_argument(
+        "--threads",
+        type=int,
+        default=0,
+        help="torch threads (0 = calibrate 1 and one per core, keep the faster)",
+    )
     ap.add_argument("--calib-steps", type=int, default=4)
     ap.add_argument("--val-during", type=int, default=30, help="val images scored each epoch")
     ap.add_argument("--max-det", type=int, default=100)
@@ -94,6 +109,8 @@ def main() -> None:
     over = {"max_images": args.n_train, "max_val_images": args.val_during, "threads": args.threads}
     if args.imgsz:
         over["imgsz"] = args.imgsz
+    if args.model:
+        over["model"] = args.model
     cfg = load_train_config(args.config, overrides=over)
 
     # calibration: a few steps and one small validation per thread count, to pick the faster
@@ -104,9 +121,16 @@ def main() -> None:
     for threads in [args.threads] if args.threads else sorted({1, cores}):
         calib = out / f"calib{threads}"
         shutil.rmtree(calib, ignore_errors=True)
-        ccfg = load_train_config(args.config, overrides={
-            **over, "epochs": 1, "plot_samples": 0, "threads": threads,
-            "max_images": args.calib_steps * cfg.batch})
+        ccfg = load_train_config(
+            args.config,
+            overrides={
+                **over,
+                "epochs": 1,
+                "plot_samples": 0,
+                "threads": threads,
+                "max_images": args.calib_steps * cfg.batch,
+            },
+        )
         row = train(ccfg, data=data, out=calib, show_progress=False).history[0]
         ips = row["images"] / row["train_s"]
         print(f"calibration with {threads} thread(s): {ips:.2f} images/s", file=sys.stderr)
@@ -117,13 +141,17 @@ def main() -> None:
     over["threads"] = threads
     budget_s = args.minutes * 60
     epochs = max(1, math.floor(budget_s / (n_train / ips + val_s)))
-    print(f"calibration: {ips:.1f} images/s, validation {val_s:.1f} s -> {epochs} epochs "
-          f"in {args.minutes:g} min", file=sys.stderr)
+    print(
+        f"calibration: {ips:.1f} images/s, validation {val_s:.1f} s -> {epochs} epochs "
+        f"in {args.minutes:g} min",
+        file=sys.stderr,
+    )
 
     run = out / "run"
     shutil.rmtree(run, ignore_errors=True)
-    cfg = load_train_config(args.config, overrides={**over, "epochs": epochs,
-                                                     "time_budget_min": args.minutes})
+    cfg = load_train_config(
+        args.config, overrides={**over, "epochs": epochs, "time_budget_min": args.minutes}
+    )
     t0 = time.monotonic()
     result = train(cfg, data=data, out=run)
     wall = time.monotonic() - t0
@@ -134,30 +162,43 @@ def main() -> None:
     val = open_dataset(data, "val")
     val = [val[i] for i in range(min(args.n_val, len(val)))]
     names = dict(enumerate(td.names))
-    net = _evaluate(TorchSegmenter(run / "last.pt", conf=0.001, max_det=args.max_det), val, names,
-                    args.max_det)
+    net = _evaluate(
+        TorchSegmenter(run / "last.pt", conf=0.001, max_det=args.max_det), val, names, args.max_det
+    )
     classical = _evaluate(ClassicalSegmenter(), val, names, args.max_det)
     params = count_parameters(load_model(run / "last.pt"))
     report = {
-        "data": str(data), "train_images": n_train, "val_images": len(val), "imgsz": cfg.imgsz,
-        "minutes": args.minutes, "epochs_planned": epochs, "epochs_done": len(result.history),
-        "train_wall_s": wall, "train_step_s": trained, "images_per_s": images / max(trained, 1e-9),
-        "calibration_s": calib_s, "peak_rss_mb": peak_train_mb,
-        "params": params, "torch_threads": threads,
+        "data": str(data),
+        "train_images": n_train,
+        "val_images": len(val),
+        "imgsz": cfg.imgsz,
+        "minutes": args.minutes,
+        "epochs_planned": epochs,
+        "epochs_done": len(result.history),
+        "train_wall_s": wall,
+        "train_step_s": trained,
+        "images_per_s": images / max(trained, 1e-9),
+        "calibration_s": calib_s,
+        "peak_rss_mb": peak_train_mb,
+        "params": params,
+        "torch_threads": threads,
+        "model_name": str(cfg.model),
         "model": {k: net[k] for k in (*KEYS, "box_mAP50")},
         "classical": {k: classical[k] for k in KEYS},
         "bar_mAP50": 0.6,
     }
     peak_gb = report["peak_rss_mb"] / 1024
     lines = [
-        f"Training benchmark: n model ({report['params'] / 1e6:.2f} M params), {n_train} train / "
+        f"Training benchmark: {cfg.model} model ({report['params'] / 1e6:.2f} M params), "
+        f"{n_train} train / "
         f"{len(val)} held-out synthetic images, imgsz {cfg.imgsz}, {args.minutes:g} min budget, "
         f"{report['epochs_done']} epochs, {report['torch_threads']} torch threads",
         "",
         "| model | mask mAP50 | mask mAP50-95 | precision | recall | pixel IoU | train img/s "
         "| peak RSS |",
         "|---|---|---|---|---|---|---|---|",
-        f"| skysense n | {net['mAP50']:.3f} | {net['mAP50_95']:.3f} | {net['precision']:.3f} | "
+        f"| skysense {cfg.model} | {net['mAP50']:.3f} | {net['mAP50_95']:.3f} | "
+        f"{net['precision']:.3f} | "
         f"{net['recall']:.3f} | {net['pixel_iou']:.3f} | {report['images_per_s']:.1f} | "
         f"{peak_gb:.2f} GB |",
         f"| classical baseline | {classical['mAP50']:.3f} | {classical['mAP50_95']:.3f} | "

@@ -17,7 +17,10 @@ def test_every_registered_command_has_help_with_an_example() -> None:
         assert cmd is not None, name
         commands = [cmd]
         if isinstance(cmd, click.Group):
-            commands = [cmd.get_command(click.Context(cmd), n) for n in cmd.list_commands(click.Context(cmd))]
+            commands = [
+                cmd.get_command(click.Context(cmd), n)
+                for n in cmd.list_commands(click.Context(cmd))
+            ]
         for sub in commands:
             text = sub.get_help(click.Context(sub, info_name=sub.name))
             assert "skysense " in text, f"{name} {sub.name}: --help has no example"
@@ -28,7 +31,9 @@ def test_usage_error_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert "No such command" in capsys.readouterr().err
 
 
-def test_skysense_error_is_one_line_and_exit_1(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+def test_skysense_error_is_one_line_and_exit_1(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     from skysense.core.errors import DataError
 
     @click.command("boom")
@@ -48,5 +53,10 @@ def test_skysense_error_is_one_line_and_exit_1(monkeypatch: pytest.MonkeyPatch, 
 
 
 def test_console_script_version() -> None:
-    out = subprocess.run([sys.executable, "-m", "skysense.cli", "--version"], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "skysense.cli", "--version"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert "skysense" in out.stdout

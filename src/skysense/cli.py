@@ -25,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "export": "skysense.commands.export:export",
     "segment": "skysense.commands.segment:segment",
     "sim": "skysense.commands.sim:sim",
+    "demo": "skysense.commands.demo:demo",
 }
 
 

@@ -34,7 +34,9 @@ def _write(tmp_path: Path, text: str) -> Path:
 
 
 def test_nested_values_and_int_to_float(tmp_path: Path) -> None:
-    cfg = load_config(_write(tmp_path, "name: x\ngrid: {cell_m: 200}\nbaselines_m: [50, 200]\n"), Cfg)
+    cfg = load_config(
+        _write(tmp_path, "name: x\ngrid: {cell_m: 200}\nbaselines_m: [50, 200]\n"), Cfg
+    )
     assert cfg.grid.cell_m == 200.0 and isinstance(cfg.grid.cell_m, float)
     assert cfg.grid.full_evidence_points == 20
     assert cfg.baselines_m == (50.0, 200.0)

@@ -11,13 +11,10 @@ torch = pytest.importorskip("torch")
 onnx = pytest.importorskip("onnx")
 
 from skysense.cli import main  # noqa: E402
+from skysense.core.paths import REPO_CONFIGS  # noqa: E402
 from skysense.inference import Segmenter  # noqa: E402
 from skysense.training.checkpoint import model_config_dict, save_checkpoint  # noqa: E402
-from skysense.training.config import (  # noqa: E402
-    CONFIG_ROOT,
-    load_train_config,
-    resolve_model_config,
-)
+from skysense.training.config import load_train_config, resolve_model_config  # noqa: E402
 from skysense.training.model import create_model  # noqa: E402
 
 IMGSZ = 64
@@ -25,7 +22,7 @@ IMGSZ = 64
 
 def _smallest_model_config():
     """The CI recipe's model (configs/train/ci.yaml: the smallest shipped one), one class."""
-    recipe = load_train_config(CONFIG_ROOT / "train" / "ci.yaml")
+    recipe = load_train_config(REPO_CONFIGS / "train" / "ci.yaml")
     return resolve_model_config(recipe.model).for_data(nc=1, in_channels=3)
 
 

@@ -20,12 +20,25 @@ from skysense.formats import (
 )
 from skysense.geometry import Camera, GeoOrigin
 
-ROW = {"frame": 0, "t": 0.0, "lat": 47.95, "lon": 11.6, "alt": 1500.0, "roll": 0.0, "pitch": 0.0,
-       "yaw": 0.0, "pan": 0.0, "tilt": 0.0, "gimbal_roll": 0.0}
+ROW = {
+    "frame": 0,
+    "t": 0.0,
+    "lat": 47.95,
+    "lon": 11.6,
+    "alt": 1500.0,
+    "roll": 0.0,
+    "pitch": 0.0,
+    "yaw": 0.0,
+    "pan": 0.0,
+    "tilt": 0.0,
+    "gimbal_roll": 0.0,
+}
 
 
 def _make_clip(root: Path, n: int = 3, truth: bool = True) -> None:
-    info = ClipInfo(fps=10.0, camera=Camera.from_fov(80, 60, 60.0, 45.0), origin=GeoOrigin(47.95, 11.6, 1500.0))
+    info = ClipInfo(
+        fps=10.0, camera=Camera.from_fov(80, 60, 60.0, 45.0), origin=GeoOrigin(47.95, 11.6, 1500.0)
+    )
     clouds = [TruthCloud("c1", (15000.0, 0.0, 0.0), (4000.0, 4000.0, 1000.0))] if truth else None
     write_clip_header(root, info, clouds)
     rows = [dict(ROW, frame=i, t=0.1 * i, extra_col=7.0) for i in range(n)]
@@ -68,7 +81,10 @@ def _edit_yaml(path: Path, **changes: object) -> None:
     ("change", "message"),
     [
         ({"camera": None}, "camera intrinsics missing"),
-        ({"camera": {"width": 80, "height": 60, "fx": "a", "fy": 1, "cx": 1, "cy": 1}}, "camera.fx"),
+        (
+            {"camera": {"width": 80, "height": 60, "fx": "a", "fy": 1, "cx": 1, "cy": 1}},
+            "camera.fx",
+        ),
         ({"fps": -1}, "fps"),
         ({"format": "other/2"}, "format"),
         ({"origin": {"lat": 1}}, "origin"),
@@ -107,6 +123,8 @@ def test_nan_rows_are_kept_for_the_pipeline_to_skip(tmp_path: Path) -> None:
 
 def test_bad_truth(tmp_path: Path) -> None:
     _make_clip(tmp_path)
-    (tmp_path / "truth.yaml").write_text("clouds: [{name: a, center_ned: [0, 0, 0], size_ned: [1, -1, 1]}]\n")
+    (tmp_path / "truth.yaml").write_text(
+        "clouds: [{name: a, center_ned: [0, 0, 0], size_ned: [1, -1, 1]}]\n"
+    )
     with pytest.raises(DataError, match="positive"):
         read_clip(tmp_path)

@@ -16,11 +16,15 @@ DIST = (-0.21, 0.07, 0.001, -0.0008, -0.01)
 def test_projection_agrees_with_cv2_projectpoints(dist: tuple[float, ...]) -> None:
     rng = np.random.default_rng(1)
     cam = Camera(800, 600, 692.8, 724.3, 401.5, 298.2, dist)
-    pose = Pose.from_attitude(rng.normal(size=3) * 100, 3.0, -2.0, 40.0, pan=5.0, tilt=4.0, gimbal_roll=1.0)
+    pose = Pose.from_attitude(
+        rng.normal(size=3) * 100, 3.0, -2.0, 40.0, pan=5.0, tilt=4.0, gimbal_roll=1.0
+    )
     # points in a cone in front of the camera, 200 m to 15 km away
     dirs = cam.pixel_rays(rng.uniform([0, 0], [800, 600], size=(200, 2))) if not any(dist) else None
     if dirs is None:
-        dirs = np.column_stack([rng.uniform(-0.5, 0.5, 200), rng.uniform(-0.4, 0.4, 200), np.ones(200)])
+        dirs = np.column_stack(
+            [rng.uniform(-0.5, 0.5, 200), rng.uniform(-0.4, 0.4, 200), np.ones(200)]
+        )
     pts_cam = dirs * rng.uniform(200, 15000, size=(200, 1))
     pts_ned = pts_cam @ pose.R_nc.T + pose.C
     ours, front = pose.project(cam, pts_ned)

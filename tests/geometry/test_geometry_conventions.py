@@ -9,7 +9,9 @@ from skysense.geometry import Camera, Pose, body_to_ned, camera_to_ned, line_of_
 
 
 def _axis(**angles: float) -> np.ndarray:
-    keys = dict(roll_deg=0.0, pitch_deg=0.0, yaw_deg=0.0, pan_deg=0.0, tilt_deg=0.0, gimbal_roll_deg=0.0)
+    keys = dict(
+        roll_deg=0.0, pitch_deg=0.0, yaw_deg=0.0, pan_deg=0.0, tilt_deg=0.0, gimbal_roll_deg=0.0
+    )
     keys.update(angles)
     return camera_to_ned(**keys)[:, 2]
 
@@ -25,7 +27,9 @@ def test_zero_angles_look_north_with_image_right_east_and_down_down() -> None:
 def test_pitch_and_tilt_up_raise_line_of_sight(angle: str) -> None:
     axis = _axis(**{angle: 10.0})
     assert axis[2] < 0  # NED z is down: negative means up
-    _, elev = line_of_sight_angles(camera_to_ned(**{"roll_deg": 0, "pitch_deg": 0, "yaw_deg": 0, angle: 10.0}))
+    _, elev = line_of_sight_angles(
+        camera_to_ned(**{"roll_deg": 0, "pitch_deg": 0, "yaw_deg": 0, angle: 10.0})
+    )
     assert elev == pytest.approx(10.0)
 
 
@@ -33,7 +37,9 @@ def test_pitch_and_tilt_up_raise_line_of_sight(angle: str) -> None:
 def test_positive_yaw_and_pan_look_right(angle: str) -> None:
     axis = _axis(**{angle: 30.0})
     assert axis[1] > 0  # east of north: to the right of a north-flying aircraft
-    az, _ = line_of_sight_angles(camera_to_ned(**{"roll_deg": 0, "pitch_deg": 0, "yaw_deg": 0, angle: 30.0}))
+    az, _ = line_of_sight_angles(
+        camera_to_ned(**{"roll_deg": 0, "pitch_deg": 0, "yaw_deg": 0, angle: 30.0})
+    )
     assert az == pytest.approx(30.0)
 
 
@@ -58,7 +64,9 @@ def test_lever_arm_rotates_with_the_body() -> None:
 def test_point_ahead_projects_to_centre_and_right_point_to_the_right() -> None:
     cam = Camera.from_fov(800, 600, 60.0, 45.0)
     pose = Pose.from_attitude(np.zeros(3), 0.0, 0.0, 0.0)
-    uv, front = pose.project(cam, np.array([[1000.0, 0.0, 0.0], [1000.0, 100.0, 0.0], [1000.0, 0, -100.0]]))
+    uv, front = pose.project(
+        cam, np.array([[1000.0, 0.0, 0.0], [1000.0, 100.0, 0.0], [1000.0, 0, -100.0]])
+    )
     assert front.all()
     np.testing.assert_allclose(uv[0], [400.0, 300.0], atol=1e-9)
     assert uv[1, 0] > 400.0  # east is right in the image

@@ -49,8 +49,17 @@ def test_north_is_north_and_up_is_negative_down() -> None:
 
 def test_pose_from_meta_uses_geodetic_position() -> None:
     lat, lon, alt = ned_to_geodetic(np.array([1000.0, -500.0, -200.0]), ORIGIN)
-    meta = {"lat": lat, "lon": lon, "alt": alt, "roll": 0, "pitch": 0, "yaw": 90, "pan": 0, "tilt": 0,
-            "gimbal_roll": 0}
+    meta = {
+        "lat": lat,
+        "lon": lon,
+        "alt": alt,
+        "roll": 0,
+        "pitch": 0,
+        "yaw": 90,
+        "pan": 0,
+        "tilt": 0,
+        "gimbal_roll": 0,
+    }
     pose = Pose.from_meta(meta, ORIGIN)
     np.testing.assert_allclose(pose.C, [1000.0, -500.0, -200.0], atol=1e-3)
     np.testing.assert_allclose(pose.optical_axis, [0, 1, 0], atol=1e-12)

@@ -34,11 +34,12 @@ def _synthetic_module():
 
 @pytest.fixture(scope="module")
 def onnx_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from skysense.core.paths import REPO_CONFIGS
     from skysense.training.checkpoint import model_config_dict, save_checkpoint
-    from skysense.training.config import CONFIG_ROOT, load_train_config, resolve_model_config
+    from skysense.training.config import load_train_config, resolve_model_config
     from skysense.training.model import create_model
 
-    recipe = load_train_config(CONFIG_ROOT / "train" / "ci.yaml")
+    recipe = load_train_config(REPO_CONFIGS / "train" / "ci.yaml")
     cfg = resolve_model_config(recipe.model).for_data(nc=1, in_channels=3)
     with torch.random.fork_rng():
         torch.manual_seed(0)

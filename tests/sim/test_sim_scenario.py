@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from skysense.core.errors import ConfigError
+from skysense.core.paths import REPO_CONFIGS
 from skysense.sim import load_scenario, scenario_frame_times, scenario_world
 from skysense.sim.clip import any_cloud_in_view
-from skysense.sim.scenario import SCENARIO_DIR
 
 
 def test_paper_approach_matches_the_paper():
@@ -78,7 +78,7 @@ def test_unknown_scenario_name_lists_known():
 
 
 def test_every_shipped_scenario_loads():
-    files = sorted(SCENARIO_DIR.glob("*.yaml"))
+    files = sorted((REPO_CONFIGS / "scenarios").glob("*.yaml"))
     assert files
     for f in files:
         assert load_scenario(f.stem).clouds

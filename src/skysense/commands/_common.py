@@ -25,7 +25,9 @@ class SizeType(click.ParamType):
 
     name = "WxH"
 
-    def convert(self, value: object, param: click.Parameter | None, ctx: click.Context | None) -> tuple[int, int]:
+    def convert(
+        self, value: object, param: click.Parameter | None, ctx: click.Context | None
+    ) -> tuple[int, int]:
         if isinstance(value, tuple):
             return value  # type: ignore[return-value]
         try:
@@ -37,9 +39,18 @@ class SizeType(click.ParamType):
 SIZE = SizeType()
 
 
-def progress(items: Iterable[T], total: int | None = None, desc: str = "", unit: str = "it") -> Iterator[T]:
+def progress(
+    items: Iterable[T], total: int | None = None, desc: str = "", unit: str = "it"
+) -> Iterator[T]:
     """A tqdm progress bar on stderr (quiet when stderr is not a terminal and CI is set)."""
     from tqdm import tqdm
 
-    yield from tqdm(items, total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True,
-                    mininterval=0.5)
+    yield from tqdm(
+        items,
+        total=total,
+        desc=desc,
+        unit=unit,
+        file=sys.stderr,
+        dynamic_ncols=True,
+        mininterval=0.5,
+    )

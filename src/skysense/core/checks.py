@@ -33,13 +33,13 @@ def check_shape(array: np.ndarray, expected: list[int | str], name: str = "array
         pattern = pattern[1:]
         if len(shape) < len(pattern):
             raise ShapeError(name, shape, expected)
-        shape_tail = shape[len(shape) - len(pattern):]
+        shape_tail = shape[len(shape) - len(pattern) :]
     else:
         if len(shape) != len(pattern):
             raise ShapeError(name, shape, expected)
         shape_tail = shape
     bound: dict[str, int] = {}
-    for size, want in zip(shape_tail, pattern):
+    for size, want in zip(shape_tail, pattern, strict=True):
         if isinstance(want, int):
             if size != want:
                 raise ShapeError(name, shape, expected)

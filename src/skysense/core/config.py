@@ -159,7 +159,8 @@ def _coerce(tp: Any, value: Any, source: str, key: str) -> Any:  # noqa: C901
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(value) != len(args):
                 raise ConfigError(f"'{key}' must have {len(args)} items, got {len(value)}", source)
-            return tuple(_coerce(a, v, source, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+            pairs = enumerate(zip(args, value, strict=True))
+            return tuple(_coerce(a, v, source, f"{key}[{i}]") for i, (a, v) in pairs)
         item = args[0] if args else Any
         out = [_coerce(item, v, source, f"{key}[{i}]") for i, v in enumerate(value)]
         return tuple(out) if origin is tuple else out

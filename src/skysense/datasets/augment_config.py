@@ -94,8 +94,10 @@ class AugmentConfig:
 
 
 def default_augment_config_path() -> Path:
-    """``configs/augment/default.yaml`` of this source tree."""
-    return Path(__file__).resolve().parents[3] / "configs" / "augment" / "default.yaml"
+    """The shipped ``configs/augment/default.yaml`` (see ``skysense.core.paths``)."""
+    from skysense.core.paths import config_path
+
+    return config_path("augment/default.yaml")
 
 
 def load_augment_config(path: str | Path | None = None) -> AugmentConfig:

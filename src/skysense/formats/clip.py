@@ -24,7 +24,19 @@ from skysense.geometry.camera import Camera
 from skysense.geometry.geodesy import GeoOrigin
 
 CLIP_FORMAT = "skysense-clip/1"
-META_COLUMNS = ("frame", "t", "lat", "lon", "alt", "roll", "pitch", "yaw", "pan", "tilt", "gimbal_roll")
+META_COLUMNS = (
+    "frame",
+    "t",
+    "lat",
+    "lon",
+    "alt",
+    "roll",
+    "pitch",
+    "yaw",
+    "pan",
+    "tilt",
+    "gimbal_roll",
+)
 FRAME_SUFFIXES = (".png", ".jpg", ".jpeg")
 CAMERA_KEYS = ("width", "height", "fx", "fy", "cx", "cy")
 
@@ -50,7 +62,9 @@ class TruthCloud:
     def corners(self) -> np.ndarray:
         """The eight corners, shape (8, 3)."""
         lo, hi = self.lo, self.hi
-        return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        return np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
 
 
 @dataclass(frozen=True)
@@ -117,7 +131,9 @@ def parse_clip_yaml(data: object, path: Path) -> ClipInfo:
         raise DataError(f"fps must be a positive number, got {fps!r}", path)
     cam = data.get("camera")
     if not isinstance(cam, dict):
-        raise DataError("camera intrinsics missing (camera: {width, height, fx, fy, cx, cy, dist})", path)
+        raise DataError(
+            "camera intrinsics missing (camera: {width, height, fx, fy, cx, cy, dist})", path
+        )
     for key in CAMERA_KEYS:
         v = cam.get(key)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -126,17 +142,30 @@ def parse_clip_yaml(data: object, path: Path) -> ClipInfo:
     if not isinstance(dist, list) or not all(isinstance(v, (int, float)) for v in dist):
         raise DataError(f"camera.dist must be a list of numbers, got {dist!r}", path)
     try:
-        camera = Camera(int(cam["width"]), int(cam["height"]), float(cam["fx"]), float(cam["fy"]),
-                        float(cam["cx"]), float(cam["cy"]), tuple(float(v) for v in dist))
+        camera = Camera(
+            int(cam["width"]),
+            int(cam["height"]),
+            float(cam["fx"]),
+            float(cam["fy"]),
+            float(cam["cx"]),
+            float(cam["cy"]),
+            tuple(float(v) for v in dist),
+        )
     except Exception as exc:  # ConfigError from the camera's own checks
         raise DataError(f"camera: {exc}", path) from exc
     org = data.get("origin")
-    if not isinstance(org, dict) or not all(isinstance(org.get(k), (int, float)) for k in ("lat", "lon", "alt")):
+    if not isinstance(org, dict) or not all(
+        isinstance(org.get(k), (int, float)) for k in ("lat", "lon", "alt")
+    ):
         raise DataError("origin must be a mapping with numeric lat, lon, alt", path)
     if not (-90 <= org["lat"] <= 90 and -180 <= org["lon"] <= 360):
         raise DataError(f"origin lat/lon out of range: {org!r}", path)
     lever = data.get("lever_arm_body", [0.0, 0.0, 0.0])
-    if not isinstance(lever, list) or len(lever) != 3 or not all(isinstance(v, (int, float)) for v in lever):
+    if (
+        not isinstance(lever, list)
+        or len(lever) != 3
+        or not all(isinstance(v, (int, float)) for v in lever)
+    ):
         raise DataError(f"lever_arm_body must be three numbers, got {lever!r}", path)
     known = {"format", "fps", "camera", "origin", "lever_arm_body"}
     return ClipInfo(
@@ -173,7 +202,11 @@ def read_meta_csv(path: Path) -> list[dict[str, float]]:
                         row[key] = math.nan
                 f = row.get("frame", math.nan)
                 if not math.isfinite(f) or f != int(f) or f < 0:
-                    raise DataError(f"line {lineno}: frame must be a non-negative integer, got {raw.get('frame')!r}", path)
+                    raise DataError(
+                        f"line {lineno}: frame must be a non-negative integer, "
+                        f"got {raw.get('frame')!r}",
+                        path,
+                    )
                 row["frame"] = int(f)
                 rows.append(row)
     except OSError as exc:
@@ -206,8 +239,13 @@ def parse_truth(data: object, path: Path) -> list[TruthCloud]:
         vals = []
         for key in ("center_ned", "size_ned"):
             v = c.get(key)
-            if not isinstance(v, list) or len(v) != 3 or not all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v
+            if (
+                not isinstance(v, list)
+                or len(v) != 3
+                or not all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                    for x in v
+                )
             ):
                 raise DataError(f"clouds[{i}].{key} must be three numbers, got {v!r}", path)
             vals.append(tuple(float(x) for x in v))
@@ -250,8 +288,15 @@ def clip_yaml_dict(info: ClipInfo) -> dict:
     out = {
         "format": CLIP_FORMAT,
         "fps": float(info.fps),
-        "camera": {"width": cam.width, "height": cam.height, "fx": float(cam.fx), "fy": float(cam.fy),
-                   "cx": float(cam.cx), "cy": float(cam.cy), "dist": [float(v) for v in cam.dist]},
+        "camera": {
+            "width": cam.width,
+            "height": cam.height,
+            "fx": float(cam.fx),
+            "fy": float(cam.fy),
+            "cx": float(cam.cx),
+            "cy": float(cam.cy),
+            "dist": [float(v) for v in cam.dist],
+        },
         "origin": {"lat": info.origin.lat, "lon": info.origin.lon, "alt": info.origin.alt},
         "lever_arm_body": [float(v) for v in info.lever_arm_body],
     }
@@ -276,8 +321,14 @@ def write_clip_header(root: Path, info: ClipInfo, truth: list[TruthCloud] | None
     """Write clip.yaml (and truth.yaml when given) into ``root``."""
     write_text_atomic(root / "clip.yaml", yaml.safe_dump(clip_yaml_dict(info), sort_keys=False))
     if truth is not None:
-        clouds = [{"name": c.name, "center_ned": [float(v) for v in c.center_ned],
-                   "size_ned": [float(v) for v in c.size_ned]} for c in truth]
+        clouds = [
+            {
+                "name": c.name,
+                "center_ned": [float(v) for v in c.center_ned],
+                "size_ned": [float(v) for v in c.size_ned],
+            }
+            for c in truth
+        ]
         write_text_atomic(root / "truth.yaml", yaml.safe_dump({"clouds": clouds}, sort_keys=False))
 
 

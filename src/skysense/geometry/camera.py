@@ -12,7 +12,7 @@ from skysense.core.checks import check_range, check_shape
 
 @dataclass(frozen=True)
 class Camera:
-    """Intrinsics of one camera, in pixels, with OpenCV distortion ``dist = [k1, k2, p1, p2, k3]``."""
+    """Intrinsics of one camera in pixels, with OpenCV distortion ``[k1, k2, p1, p2, k3]``."""
 
     width: int
     height: int
@@ -35,8 +35,14 @@ class Camera:
         object.__setattr__(self, "dist", d + (0.0,) * (5 - len(d)) if len(d) == 4 else d)
 
     @classmethod
-    def from_fov(cls, width: int, height: int, hfov_deg: float, vfov_deg: float | None = None,
-                 dist: tuple[float, ...] = (0.0,) * 5) -> Camera:
+    def from_fov(
+        cls,
+        width: int,
+        height: int,
+        hfov_deg: float,
+        vfov_deg: float | None = None,
+        dist: tuple[float, ...] = (0.0,) * 5,
+    ) -> Camera:
         """A centred camera with the given horizontal (and vertical) field of view in degrees."""
         check_range(hfov_deg, "hfov_deg", low=0, high=179, low_open=True)
         fx = width / 2.0 / np.tan(np.radians(hfov_deg) / 2.0)
@@ -48,7 +54,7 @@ class Camera:
         return cls(width, height, float(fx), float(fy), width / 2.0, height / 2.0, tuple(dist))
 
     @property
-    def K(self) -> np.ndarray:  # noqa: N802 - the name every reader knows
+    def K(self) -> np.ndarray:
         """The 3x3 intrinsic matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
@@ -123,6 +129,9 @@ class Camera:
     def in_image(self, pixels: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Whether pixel coordinates (..., 2) fall inside the image (with a margin in px)."""
         u, v = pixels[..., 0], pixels[..., 1]
-        return (u >= -0.5 - margin) & (u < self.width - 0.5 + margin) & (v >= -0.5 - margin) & (
-            v < self.height - 0.5 + margin
+        return (
+            (u >= -0.5 - margin)
+            & (u < self.width - 0.5 + margin)
+            & (v >= -0.5 - margin)
+            & (v < self.height - 0.5 + margin)
         )

@@ -38,9 +38,7 @@ def rot_z(a_rad: float) -> np.ndarray:
 
 def body_to_ned(roll_deg: float, pitch_deg: float, yaw_deg: float) -> np.ndarray:
     """``R_nb``: body (FRD) vectors to NED, from the aircraft's attitude in degrees."""
-    return (
-        rot_z(np.radians(yaw_deg)) @ rot_y(np.radians(pitch_deg)) @ rot_x(np.radians(roll_deg))
-    )
+    return rot_z(np.radians(yaw_deg)) @ rot_y(np.radians(pitch_deg)) @ rot_x(np.radians(roll_deg))
 
 
 def gimbal_to_body(pan_deg: float, tilt_deg: float, gimbal_roll_deg: float) -> np.ndarray:

@@ -20,8 +20,8 @@ POSE_COLUMNS = ("lat", "lon", "alt", "roll", "pitch", "yaw", "pan", "tilt", "gim
 class Pose:
     """Camera orientation ``R_nc`` (camera -> NED) and centre ``C`` (NED, metres)."""
 
-    R_nc: np.ndarray  # noqa: N815 - the rotation's conventional name
-    C: np.ndarray  # noqa: N815
+    R_nc: np.ndarray
+    C: np.ndarray
 
     def __post_init__(self) -> None:
         check_shape(np.asarray(self.R_nc), [3, 3], "R_nc")
@@ -67,7 +67,7 @@ class Pose:
         )
 
     @property
-    def R_cn(self) -> np.ndarray:  # noqa: N802
+    def R_cn(self) -> np.ndarray:
         """NED -> camera rotation (the transpose of ``R_nc``)."""
         return self.R_nc.T
 
@@ -91,7 +91,7 @@ class Pose:
         return (x - self.C) @ self.R_nc
 
     def project(self, camera: Camera, points_ned: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Project NED points (..., 3) to pixels (..., 2) with distortion; also the in-front mask."""
+        """Project NED points (..., 3) to pixels (..., 2), distorted; also the in-front mask."""
         return camera.project(self.to_camera(points_ned))
 
     def rays_ned(self, camera: Camera, pixels: np.ndarray) -> np.ndarray:

@@ -13,9 +13,9 @@ from pathlib import Path
 
 from skysense.core.config import load_config
 from skysense.core.errors import ConfigError
+from skysense.core.paths import config_path, known_configs
 
 #: where the shipped configurations live (the repository's ``configs/pipeline``).
-CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs" / "pipeline"
 
 
 @dataclass(frozen=True)
@@ -177,10 +177,13 @@ def resolve_config_path(path_or_name: str | Path) -> Path:
     p = Path(path_or_name)
     if p.is_file():
         return p
-    shipped = CONFIG_DIR / f"{p.stem}.yaml"
-    if p.suffix in ("", ".yaml") and p.parent == Path(".") and shipped.is_file():
-        return shipped
-    raise ConfigError("pipeline configuration not found (give a YAML file or 'paper'/'default')", p)
+    if p.suffix in ("", ".yaml") and p.parent == Path("."):
+        try:
+            return config_path(f"pipeline/{p.stem}.yaml")
+        except ConfigError:
+            pass
+    known = ", ".join(known_configs("pipeline")) or "none found"
+    raise ConfigError(f"pipeline configuration not found (give a YAML file or one of: {known})", p)
 
 
 def load_pipeline_config(

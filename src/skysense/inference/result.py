@@ -1,4 +1,4 @@
-"""What a segmenter returns, whatever it is (an ONNX model, a torch checkpoint, the classical baseline)."""
+"""What a segmenter returns, whatever it is (ONNX model, torch checkpoint, classical baseline)."""
 
 from __future__ import annotations
 
@@ -28,12 +28,16 @@ class Segmentation:
     @property
     def cloud_mask(self) -> np.ndarray:
         """(H, W) bool: the union of the instance masks."""
-        return np.any(self.masks, axis=0) if len(self.masks) else np.zeros(self.masks.shape[1:], bool)
+        return (
+            np.any(self.masks, axis=0) if len(self.masks) else np.zeros(self.masks.shape[1:], bool)
+        )
 
     def __len__(self) -> int:
-        return int(len(self.scores))
+        return len(self.scores)
 
     @classmethod
     def empty(cls, height: int, width: int) -> Segmentation:
         """No instances in an image of the given size."""
-        return cls(np.zeros((0, 4)), np.zeros(0), np.zeros(0, int), np.zeros((0, height, width), bool))
+        return cls(
+            np.zeros((0, 4)), np.zeros(0), np.zeros(0, int), np.zeros((0, height, width), bool)
+        )

@@ -21,10 +21,10 @@ import numpy as np
 
 from skysense.core.config import load_config, parse_config
 from skysense.core.errors import ConfigError
+from skysense.core.paths import config_path, known_configs
 from skysense.geometry import KNOT_MS, Camera, Pose, rot_z
 
 #: where scenarios named on the command line are looked up (after ./configs/scenarios)
-SCENARIO_DIR = Path(__file__).resolve().parents[3] / "configs" / "scenarios"
 
 
 @dataclass(frozen=True)
@@ -214,18 +214,14 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
         if not p.is_file():
             raise ConfigError("scenario file not found", p)
         return p
-    dirs = [Path.cwd() / "configs" / "scenarios", SCENARIO_DIR]
-    candidate = next(
-        (d / f"{name_or_path}.yaml" for d in dirs if (d / f"{name_or_path}.yaml").is_file()),
-        SCENARIO_DIR / f"{name_or_path}.yaml",
-    )
-    if not candidate.is_file():
-        known = sorted({q.stem for d in dirs if d.is_dir() for q in d.glob("*.yaml")})
+    try:
+        return config_path(f"scenarios/{name_or_path}.yaml")
+    except ConfigError:
+        known = known_configs("scenarios")
         raise ConfigError(
             f"unknown scenario {str(name_or_path)!r} (known: {', '.join(known) or 'none'}; "
             "or give a YAML path)"
-        )
-    return candidate
+        ) from None
 
 
 def load_scenario(name_or_path: str | Path | dict, **overrides: object) -> Scenario:

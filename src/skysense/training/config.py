@@ -15,9 +15,7 @@ from typing import Any, Literal
 
 from skysense.core.config import load_config, parse_config
 from skysense.core.errors import ConfigError
-
-#: Where the repository's ``configs/`` lives (for model names such as ``"n"``).
-CONFIG_ROOT = Path(__file__).resolve().parents[3] / "configs"
+from skysense.core.paths import config_path, known_configs
 
 
 @dataclass(frozen=True)
@@ -170,10 +168,11 @@ def resolve_model_config(name_or_path: str, base: Path | None = None) -> ModelCo
     """
     text = str(name_or_path)
     if "/" not in text and not text.endswith((".yaml", ".yml")):
-        path = CONFIG_ROOT / "model" / f"{text}.yaml"
-        if not path.is_file():
-            known = sorted(p.stem for p in (CONFIG_ROOT / "model").glob("*.yaml"))
-            raise ConfigError(f"unknown model '{text}' (known: {', '.join(known)})")
+        try:
+            path = config_path(f"model/{text}.yaml")
+        except ConfigError:
+            known = ", ".join(known_configs("model"))
+            raise ConfigError(f"unknown model '{text}' (known: {known})") from None
         return load_config(path, ModelConfig)
     path = Path(text)
     if not path.is_absolute() and base is not None and (base / path).is_file():

@@ -1,0 +1,33 @@
+# The shipped demo model's recipe (src/skysense/assets/skysense-cloud-n.onnx): cpu_small with the
+# epoch count benchmarks/bench_train.py planned for a 15-minute budget on a 2-core machine,
+# on 1,000 images rendered by `skysense sim dataset --n 1300 --size 640x480 --seed 1`.
+# Reproduce: see the README ("The shipped model").
+model: n
+out: runs/demo
+epochs: 8
+max_images: 1000
+max_val_images: 40
+batch: 16
+imgsz: 320
+optimizer: adamw
+lr0: 0.002
+lrf: 0.05
+momentum: 0.9
+weight_decay: 0.0005
+warmup_epochs: 0.5
+warmup_min_steps: 10
+schedule: cosine
+ema_decay: 0.9995
+ema_tau: 100.0
+seed: 0
+workers: 0
+augment:
+  min_area: 16.0
+  transforms:
+    - {name: HorizontalFlip, p: 0.5}
+    - {name: Affine, p: 0.3, params: {scale: [0.9, 1.2], translate_percent: [-0.05, 0.05], rotate: [-3, 3]}}
+jitter: 0.5
+val_conf: 0.001
+val_iou: 0.7
+max_det: 100
+plot_samples: 6

@@ -1,0 +1,43 @@
+"""Where the shipped configuration files are, for a source checkout and an installed package."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from skysense.core.errors import ConfigError
+
+#: ``configs/`` of a source checkout (src/skysense/core/paths.py -> repository root).
+REPO_CONFIGS = Path(__file__).resolve().parents[3] / "configs"
+#: the copy shipped inside the package, for installs that are not a source checkout.
+PACKAGE_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def config_dirs() -> list[Path]:
+    """Folders searched for shipped configs, first match wins: $SKYSENSE_CONFIGS, ./configs,
+    the checkout's configs/, the package's copy."""
+    dirs = []
+    env = os.environ.get("SKYSENSE_CONFIGS")
+    if env:
+        dirs.append(Path(env))
+    dirs += [Path.cwd() / "configs", REPO_CONFIGS, PACKAGE_CONFIGS]
+    return [d for d in dirs if d.is_dir()]
+
+
+def config_path(relative: str) -> Path:
+    """A shipped config by its path under ``configs/`` (``"train/demo.yaml"``).
+
+    Raises:
+        ConfigError: no searched folder has it; the message lists where it looked.
+    """
+    for d in config_dirs():
+        p = d / relative
+        if p.is_file():
+            return p
+    looked = ", ".join(str(d) for d in config_dirs()) or "no configs folder found"
+    raise ConfigError(f"shipped config '{relative}' not found (looked in: {looked})")
+
+
+def known_configs(subdir: str) -> list[str]:
+    """The names (stems) of the shipped configs under ``configs/SUBDIR``, for error messages."""
+    return sorted({p.stem for d in config_dirs() for p in (d / subdir).glob("*.yaml")})

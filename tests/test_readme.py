@@ -1,0 +1,92 @@
+"""Every command in README.md runs: its ``sh`` blocks in order, then its ``python`` blocks.
+
+The README's data are stand-ins made here: a tiny MLAD-C as downloaded (``augmented_mladc``
+with ``mladc.yaml``, and ``full_hd_mladc`` image/mask folders), an MLSD-C pair folder and a few
+photos. Sizes are shrunk so the whole chain takes seconds: ``SHRINK`` lists every rewrite, and
+nothing else of a command changes, so a renamed option or a wrong argument fails here.
+"""
+
+from __future__ import annotations
+
+import glob
+import re
+import shlex
+import shutil
+from pathlib import Path
+
+import cv2
+import pytest
+
+pytest.importorskip("torch")
+
+from skysense.cli import main
+from skysense.core.paths import REPO_CONFIGS
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+#: (pattern, replacement) applied to each command line: smaller data, fewer frames, shorter runs
+SHRINK = [
+    (r"--n 200 --size 640x480", "--n 6 --size 160x120"),
+    (r"(sim clip .*)$", r"\1 --max-frames 8 --size 320x240"),
+    (r"(skysense train .*)$", r"\1 --epochs 1"),
+    (r"configs/train/cpu_small\.yaml", "configs/train/ci.yaml"),
+    (r"--train-minutes \S+", "--train-minutes 0.5"),
+    (r"(?<![\w/.])configs/", f"{REPO_CONFIGS.as_posix()}/"),
+]
+
+
+def readme_blocks(lang: str) -> list[str]:
+    """The fenced blocks of README.md in the given language, in order."""
+    return re.findall(rf"^```{lang}\n(.*?)^```", README.read_text(encoding="utf-8"), re.M | re.S)
+
+
+def readme_commands() -> list[str]:
+    lines = [ln.strip() for block in readme_blocks("sh") for ln in block.splitlines()]
+    return [ln.split("  #")[0].strip() for ln in lines if ln.startswith("skysense ")]
+
+
+def _stand_ins(root: Path) -> None:
+    from skysense.sim import render_dataset
+
+    aug = root / "MLAD-C" / "augmented_mladc"
+    render_dataset(aug, 8, size=(160, 120), seed=3, val_frac=0.4, workers=1)
+    (aug / "dataset.yaml").rename(aug / "mladc.yaml")
+    for name in ("MLAD-C/full_hd_mladc", "MLSD-C"):
+        for sub in ("images", "masks"):
+            shutil.copytree(aug / "train" / sub, root / name / sub)
+    (root / "photos").mkdir()
+    for i, img in enumerate(sorted((aug / "val" / "images").iterdir())):
+        cv2.imwrite(str(root / "photos" / f"photo{i}.jpg"), cv2.imread(str(img)))
+
+
+def _shrink(line: str) -> list[str]:
+    for pattern, repl in SHRINK:
+        line = re.sub(pattern, repl, line)
+    args: list[str] = []
+    for word in shlex.split(line)[1:]:
+        args += sorted(glob.glob(word)) if "*" in word else [word]
+    return args
+
+
+def test_readme_has_the_quickstart() -> None:
+    commands = {" ".join(c.split()[:3]) for c in readme_commands()}
+    for job in (
+        "skysense data check",
+        "skysense train --config",
+        "skysense export --weights",
+        "skysense run --clip",
+        "skysense demo",
+    ):
+        assert any(c.startswith(job) for c in commands), job
+
+
+def test_readme_commands_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _stand_ins(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    for line in readme_commands():
+        if line.startswith("skysense demo"):
+            continue  # tests/test_demo.py runs the demo
+        args = _shrink(line)
+        assert main(args) == 0, f"README command failed: {line}\n(run as: skysense {args})"
+    for block in readme_blocks("python"):
+        exec(compile(block, str(README), "exec"), {})
