@@ -28,12 +28,10 @@ lint: setup
 	$(VENV)/bin/ruff check src tests benchmarks
 
 demo: setup
-	$(VENV)/bin/skysense sim clip --scenario paper-approach --speed-kt 250 --max-frames 60 --out $(DEMO_OUT)/clip
-	$(VENV)/bin/skysense sim dataset --out $(DEMO_OUT)/dataset --n 40 --size 640x480 --seed 1
-	$(VENV)/bin/skysense data check $(DEMO_OUT)/dataset
+	NO_ALBUMENTATIONS_UPDATE=1 $(VENV)/bin/skysense demo --out $(DEMO_OUT)
 
 bench: setup
-	$(PY) benchmarks/run_all.py
+	NO_ALBUMENTATIONS_UPDATE=1 $(PY) benchmarks/run_all.py
 
 clean:
 	rm -rf $(DEMO_OUT) .pytest_cache

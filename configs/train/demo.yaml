@@ -1,12 +1,13 @@
 # The shipped demo model's recipe (src/skysense/assets/skysense-cloud-n.onnx): cpu_small with the
-# epoch count benchmarks/bench_train.py planned for a 15-minute budget on a 2-core machine,
-# on 1,000 images rendered by `skysense sim dataset --n 1300 --size 640x480 --seed 1`.
-# Reproduce: see the README ("The shipped model").
+# epoch count benchmarks/bench_train.py planned for a 15-minute budget on a 2-core machine
+# (8 epochs, 14 min), on the 1,000 training images of
+# `skysense sim dataset --n 1300 --size 640x480 --seed 1 --val-frac 0.2308` (300 held out; 30
+# of them scored after each epoch). Reproduce: see the README ("The shipped model").
 model: n
 out: runs/demo
 epochs: 8
 max_images: 1000
-max_val_images: 40
+max_val_images: 30
 batch: 16
 imgsz: 320
 optimizer: adamw

@@ -111,3 +111,31 @@ def test_bad_checkpoint_is_one_line_and_exit_1(tmp_path, capsys) -> None:
     err = capsys.readouterr().err
     assert rc == 1 and "best.pt" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "m.onnx").exists()
+
+
+def test_half_weights_halve_the_file_and_keep_the_outputs(checkpoint, tmp_path) -> None:
+    """Float16-stored weights: half the file, float32 in and out, outputs near the full file's.
+
+    A random network with BatchNorm calibrated on four random images amplifies weight rounding
+    far more than a trained one (boxes of a 64 px input move by up to 11 px here, the
+    shipped model's by 2 px at 320 px), so the export's own parity bound is widened for it
+    (``--tolerance``) and the test bounds the typical deviation instead.
+    """
+    import onnxruntime as ort
+
+    full, half = tmp_path / "full.onnx", tmp_path / "half.onnx"
+    assert main(["export", "--weights", str(checkpoint), "--out", str(full)]) == 0
+    args = ["--half-weights", "--tolerance", "50"]
+    assert main(["export", "--weights", str(checkpoint), "--out", str(half), *args]) == 0
+    assert half.stat().st_size < 0.6 * full.stat().st_size
+    model = onnx.load(str(half))
+    assert model.graph.input[0].type.tensor_type.elem_type == onnx.TensorProto.FLOAT
+    assert any(i.data_type == onnx.TensorProto.FLOAT16 for i in model.graph.initializer)
+    assert ast.literal_eval({p.key: p.value for p in model.metadata_props}["args"])["half_weights"]
+    x = np.random.default_rng(1).random((1, 3, IMGSZ, IMGSZ), dtype=np.float32)
+    want = ort.InferenceSession(str(full)).run(None, {"images": x})
+    got = ort.InferenceSession(str(half)).run(None, {"images": x})
+    for w, g in zip(want, got, strict=True):
+        assert g.dtype == np.float32
+        dev = np.abs(g - w) / np.abs(w).max()
+        assert 0 < np.median(dev) < 1e-3 and dev.max() < 0.03

@@ -17,6 +17,9 @@ import click
 @click.option("--opset", type=int, default=17, show_default=True, help="ONNX opset.")
 @click.option("--dynamic", is_flag=True, help="Dynamic batch, height and width.")
 @click.option("--simplify", is_flag=True, help="Simplify the graph with onnxslim.")
+@click.option("--half-weights", is_flag=True,
+              help="Store the weights as float16: half the file, float32 compute "
+                   "(onnxruntime folds the casts at load).")
 @click.option("--batch", type=int, default=1, show_default=True, help="Static batch size.")
 @click.option("--parity-image", "parity_images", multiple=True, type=click.Path(dir_okay=False),
               help="Image for the parity check (repeatable; default: the training data's "
@@ -24,7 +27,8 @@ import click
 @click.option("--tolerance", type=float, default=1e-3, show_default=True,
               help="Absolute part of the parity bound (plus 1e-4 x the largest value).")
 def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: bool,
-           simplify: bool, batch: int, parity_images: tuple[str, ...], tolerance: float) -> None:
+           simplify: bool, half_weights: bool, batch: int, parity_images: tuple[str, ...],
+           tolerance: float) -> None:
     """Export a checkpoint to ONNX (YOLOv8-seg layout) and check it against PyTorch.
 
     The ONNX file has input 'images' and outputs 'output0' / 'output1' as Ultralytics
@@ -37,11 +41,12 @@ def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: 
     Examples:
       skysense export --weights runs/train/best.pt --out cloud-n.onnx
       skysense export --weights best.pt --out cloud.onnx --imgsz 640 --dynamic --simplify
+      skysense export --weights best.pt --out cloud-small.onnx --half-weights
     """
     from skysense.export.onnx_export import export_onnx
 
     res = export_onnx(weights, out_path, imgsz=imgsz, opset=opset, dynamic=dynamic,
-                      simplify=simplify, batch=batch,
+                      simplify=simplify, batch=batch, half_weights=half_weights,
                       real_images=[Path(p) for p in parity_images] or None, tolerance=tolerance)
     for line in res.parity.lines():
         click.echo(line)

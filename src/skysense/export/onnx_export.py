@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from skysense.core.errors import ConfigError, ModelFormatError
-from skysense.export.parity import DEFAULT_TOLERANCE, ParityReport, check_parity
+from skysense.export.half_weights import HALF_RTOL, store_weights_fp16
+from skysense.export.parity import DEFAULT_TOLERANCE, RTOL, ParityReport, check_parity
 from skysense.formats.model import (
     INPUT_NAME,
     OUTPUT_DETECTIONS,
@@ -166,7 +167,7 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
                 imgsz: int | tuple[int, int] | None = None, opset: int = DEFAULT_OPSET,
                 dynamic: bool = False, simplify: bool = False, batch: int = 1,
                 real_images: list[Path] | None = None, tolerance: float = DEFAULT_TOLERANCE,
-                seed: int = 0) -> ExportResult:
+                seed: int = 0, half_weights: bool = False) -> ExportResult:
     """Export a skysense checkpoint to ONNX and prove parity.
 
     Args:
@@ -181,6 +182,8 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
             images, else toy images).
         tolerance: max allowed |onnx - torch| per output part.
         seed: seeds the random parity inputs.
+        half_weights: store the weights as float16 (half the file; compute stays float32;
+            the parity bound's relative part becomes ``HALF_RTOL``).
 
     Raises:
         ModelFormatError: the checkpoint is unusable, or the export fails its parity check.
@@ -203,7 +206,8 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
     hw = _parse_imgsz(imgsz, ckpt)
     batch = 1 if dynamic else int(batch)
     args = {"batch": batch, "dynamic": bool(dynamic), "opset": int(opset),
-            "simplify": bool(simplify), "nms": None, "imgsz": list(hw)}
+            "simplify": bool(simplify), "nms": None, "imgsz": list(hw),
+            "half_weights": bool(half_weights)}
     metadata = build_metadata(ckpt, cfg, hw, batch, args)
 
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -214,6 +218,8 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
         if simplify:
             onnxslim = require("onnxslim", "ONNX simplification")
             proto = onnxslim.slim(proto)
+        if half_weights:
+            proto = store_weights_fp16(proto)
         proto.ir_version = min(proto.ir_version, MAX_IR_VERSION)
         del proto.metadata_props[:]
         for k, v in metadata.items():
@@ -226,7 +232,8 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
         if dynamic:  # a second, non-square size proves the dynamic axes
             batches["random"].append(rng.random((cfg.in_channels, hw[0] + 32, hw[1]),
                                                 dtype=np.float32))
-        report = check_parity(model, tmp, batches, cfg.nc, tolerance)
+        report = check_parity(model, tmp, batches, cfg.nc, tolerance,
+                              rtol=HALF_RTOL if half_weights else RTOL)
         if not report.ok:
             worst = max(report.max_abs, key=lambda k: report.max_abs[k] / report.bound(k))
             raise ModelFormatError(

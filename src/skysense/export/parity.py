@@ -40,10 +40,11 @@ class ParityReport:
     tolerance: float = DEFAULT_TOLERANCE
     images: dict[str, int] = field(default_factory=dict)
     scale: dict[str, float] = field(default_factory=dict)
+    rtol: float = RTOL
 
     def bound(self, part: str) -> float:
-        """The allowed max |diff| of a part: tolerance + RTOL * its max |torch value|."""
-        return self.tolerance + RTOL * self.scale.get(part, 0.0)
+        """The allowed max |diff| of a part: tolerance + rtol * its max |torch value|."""
+        return self.tolerance + self.rtol * self.scale.get(part, 0.0)
 
     @property
     def ok(self) -> bool:
@@ -52,7 +53,7 @@ class ParityReport:
     def lines(self) -> list[str]:
         """Human-readable lines, one per part."""
         out = [f"parity on {', '.join(f'{n} {k}' for k, n in self.images.items())} image(s), "
-               f"bound {self.tolerance:g} + {RTOL:g} x max|value|:"]
+               f"bound {self.tolerance:g} + {self.rtol:g} x max|value|:"]
         for part in PARTS:
             v = self.max_abs.get(part, float("nan"))
             out.append(f"  {part:<13} max |onnx - torch| = {v:.3g}  (bound {self.bound(part):.3g}"
@@ -67,7 +68,8 @@ def split_parts(output0: np.ndarray, output1: np.ndarray, nc: int) -> dict[str, 
 
 
 def check_parity(model, onnx_path: str | Path, batches: dict[str, list[np.ndarray]], nc: int,
-                 tolerance: float = DEFAULT_TOLERANCE, threads: int | None = None) -> ParityReport:
+                 tolerance: float = DEFAULT_TOLERANCE, threads: int | None = None,
+                 rtol: float = RTOL) -> ParityReport:
     """Run torch and onnxruntime on the same inputs and compare their outputs.
 
     Args:
@@ -77,6 +79,7 @@ def check_parity(model, onnx_path: str | Path, batches: dict[str, list[np.ndarra
         nc: number of classes (to split output0).
         tolerance: the absolute part of each part's bound (see RTOL).
         threads: onnxruntime intra-op threads.
+        rtol: the relative part of each bound (``RTOL``; looser for float16-stored weights).
     """
     import onnxruntime as ort
     import torch
@@ -89,7 +92,7 @@ def check_parity(model, onnx_path: str | Path, batches: dict[str, list[np.ndarra
     in_name = sess.get_inputs()[0].name
     fixed_batch = sess.get_inputs()[0].shape[0]
     report = ParityReport(max_abs=dict.fromkeys(PARTS, 0.0), tolerance=tolerance,
-                          scale=dict.fromkeys(PARTS, 0.0))
+                          scale=dict.fromkeys(PARTS, 0.0), rtol=rtol)
     for kind, inputs in batches.items():
         report.images[kind] = len(inputs)
         for x in inputs:
