@@ -26,7 +26,7 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 #: (pattern, replacement) applied to each command line: smaller data, fewer frames, shorter runs
 SHRINK = [
-    (r"--n 200 --size 640x480", "--n 6 --size 160x120"),
+    (r"--n (200|1300) --size 640x480", "--n 8 --size 160x120"),
     (r"(sim clip .*)$", r"\1 --max-frames 8 --size 320x240"),
     (r"(skysense train .*)$", r"\1 --epochs 1"),
     (r"configs/train/cpu_small\.yaml", "configs/train/ci.yaml"),

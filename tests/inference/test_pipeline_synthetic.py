@@ -202,6 +202,10 @@ def test_run_folder_has_every_file_column_and_key(run_dir: Path) -> None:
     assert len(pngs) == 6
     page = (run_dir / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 6 and "http" not in page
+    # the frames where the snapshots were taken: mask, tracks and new points drawn over them
+    views = sorted((run_dir / "views").glob("*.jpg"))
+    assert views and page.count("data:image/jpeg;base64,") == len(views)
+    assert "km" in views[0].stem
 
 
 def test_report_rebuilds_from_the_files(run_dir: Path) -> None:

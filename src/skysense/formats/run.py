@@ -27,6 +27,7 @@ GRID_FILE = "grid.npz"
 OCTOMAP_BT = "grid.bt"
 OCTOMAP_OT = "grid.ot"
 PLOTS_DIR = "plots"
+VIEWS_DIR = "views"  # sample frames with mask outline, tracks and new points (JPEG)
 REPORT_FILE = "report.html"
 
 #: iterations.csv: one row per sample frame, these columns first (DESIGN.md), extras after.

@@ -72,6 +72,7 @@ class Update:
         counts: ``COUNT_KEYS`` → int.
         points: (N, 3) NED points that entered the grids this iteration.
         grid2d, grid3d: the live grids (not copies).
+        mask: the HxW bool cloud mask of a sample frame (the segmenter's or the given one).
         segment_ms, iteration_ms: timings of the sample frame.
     """
 
@@ -87,6 +88,7 @@ class Update:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     grid2d: OccupancyGrid | None = None
     grid3d: OccupancyGrid | None = None
+    mask: np.ndarray | None = None
     segment_ms: float = 0.0
     iteration_ms: float = 0.0
 
@@ -204,7 +206,7 @@ class Pipeline:
         if mask.shape != gray.shape:
             raise DataError(f"cloud mask {mask.shape} does not match the frame {gray.shape}")
         up.segment_ms = (time.perf_counter() - t_seg) * 1e3
-        up.is_sample, up.sample_index = True, self._n_samples
+        up.is_sample, up.sample_index, up.mask = True, self._n_samples, mask
         if self._last_sample_c is not None:
             up.baseline_m = float(np.linalg.norm(pose.C - self._last_sample_c))
         if self._reference is None:

@@ -16,6 +16,7 @@ import numpy as np
 
 from skysense.core.errors import DataError
 from skysense.formats.clip import Clip
+from skysense.inference.frame_view import draw_frame_view
 from skysense.inference.pipeline import Pipeline, Update
 from skysense.metrics.estimation import cells_vs_truth, nearest_centre_distance, outlier_bins
 
@@ -129,8 +130,11 @@ class RunRecorder:
         self.c_prev: np.ndarray | None = None
         self.last: Update | None = None
         self.peak_cells, self.peak = 0, None
+        self.camera = clip.info.camera
+        #: (label, BGR picture) of the frames where distance or time snapshots were taken
+        self.views: list[tuple[str, np.ndarray]] = []
 
-    def add(self, i: int, up: Update, missing: bool) -> None:
+    def add(self, i: int, up: Update, missing: bool, image: np.ndarray | None = None) -> None:
         """Record one step's result (``missing``: its frame file does not exist)."""
         if up.skipped:
             self.skipped[up.skip_reason] += 1
@@ -145,9 +149,21 @@ class RunRecorder:
             self.t_first = up.t if math.isnan(self.t_first) else self.t_first
             self.t_last = up.t
         if up.is_sample:
-            self._sample(i, up)
+            self._sample(i, up, image)
 
-    def _sample(self, i: int, up: Update) -> None:
+    def _view(self, up: Update, image: np.ndarray | None, label: str, dist: float) -> None:
+        if image is None or up.pose is None:
+            return
+        where = f"{dist / 1000:.1f} km to the nearest cloud, " if math.isfinite(dist) else ""
+        caption = (
+            f"frame {up.frame}: {where}{len(self.pipe.tracks)} tracks, {len(up.points)} new points"
+        )
+        view = draw_frame_view(
+            image, up.mask, self.pipe.tracks, up.points, up.pose, self.camera, caption
+        )
+        self.views.append((label, view))
+
+    def _sample(self, i: int, up: Update, image: np.ndarray | None = None) -> None:
         shift = self.drift * (up.t - self.truth_t)
         lo, hi, cen = (
             (None, None, None)
@@ -162,6 +178,7 @@ class RunRecorder:
             target = self.pending.pop(0)
             if d > target - SNAPSHOT_TOLERANCE_M:  # a target the clip starts inside is left out
                 self.snaps.append(snapshot(self.pipe, up, f"{d / 1000:.1f} km", d))
+                self._view(up, image, f"{d / 1000:.1f} km", d)
         if r["occupied_cells"] > self.peak_cells:
             self.peak_cells, self.peak = (
                 r["occupied_cells"],
@@ -170,6 +187,7 @@ class RunRecorder:
         while self.thirds and i >= self.thirds[0]:
             self.thirds.pop(0)
             self.snaps.append(snapshot(self.pipe, up, f"t = {up.t:.0f} s", d))
+            self._view(up, image, f"t = {up.t:.0f} s", d)
 
     def finish(self) -> list[dict[str, np.ndarray]]:
         """The snapshots, with the fullest one and the last one added."""

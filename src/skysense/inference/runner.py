@@ -29,6 +29,7 @@ from skysense.formats.run import (
     METRICS_FILE,
     OCTOMAP_BT,
     OCTOMAP_OT,
+    VIEWS_DIR,
     iterations_csv_text,
     write_metrics_json,
     write_npz_atomic,
@@ -151,7 +152,7 @@ def run_clip(
     for i, row in enumerate(meta):
         image, mask, missing = _load_inputs(clip, pipe, row, mask_source)
         up = pipe.step(image, row, mask)
-        rec.add(i, up, missing)
+        rec.add(i, up, missing, image)
         if bar is not None:
             bar.update(1)
             if up.is_sample:
@@ -169,6 +170,7 @@ def run_clip(
     _write(
         out, config, rec.rows, metrics, pipe, snaps, None if rec.lo is None else (rec.lo, rec.hi)
     )
+    _write_views(out / VIEWS_DIR, rec.views)
     return RunResult(out, metrics, rec.rows)
 
 
@@ -225,6 +227,20 @@ def _metrics(
     else:
         m.update(estimation_summary([], None))
     return m
+
+
+def _write_views(folder: Path, views: list[tuple[str, np.ndarray]]) -> None:
+    """The frame pictures as NN_label.jpg (each written aside, then moved into place)."""
+    if not views:
+        return
+    folder.mkdir(exist_ok=True)
+    for k, (label, img) in enumerate(views):
+        slug = "".join(ch if ch.isalnum() or ch in ".-" else "_" for ch in label).strip("_")
+        ok, data = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])
+        if ok:
+            tmp = folder / f".{k:02d}.tmp.jpg"
+            tmp.write_bytes(data.tobytes())
+            os.replace(tmp, folder / f"{k:02d}_{slug}.jpg")
 
 
 def _write(

@@ -22,6 +22,7 @@ from skysense.formats.run import (
     METRICS_FILE,
     PLOTS_DIR,
     REPORT_FILE,
+    VIEWS_DIR,
     read_grid_npz,
     read_iterations_csv,
     read_metrics_json,
@@ -165,6 +166,17 @@ def build_report(run_dir: str | Path) -> Path:
             f"<figure><img alt='{p.stem}' src='data:image/png;base64,{data}'>"
             f"<figcaption>{p.stem}</figcaption></figure>"
         )
+    frames = []
+    for p in sorted((run_dir / VIEWS_DIR).glob("*.jpg")):
+        data = base64.b64encode(p.read_bytes()).decode("ascii")
+        label = p.stem.split("_", 1)[-1].replace("_", " ")
+        frames.append(
+            f"<figure><img alt='frame at {html.escape(label)}' "
+            f"src='data:image/jpeg;base64,{data}'><figcaption>{html.escape(label)}: cloud mask "
+            "(blue outline), feature tracks over their last views (yellow), tracked features "
+            "(green), points triangulated at this frame (red)</figcaption></figure>"
+        )
+    frames_html = f"<h2>Frames</h2>\n{''.join(frames)}" if frames else ""
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>skysense run {html.escape(run_dir.name)}</title>
 <style>
@@ -179,6 +191,7 @@ pre {{ background: #f4f4f4; padding: 1em; font-size: 85%; }}
 {verdict}
 <h2>Summary</h2>
 <table>{rows}</table>
+{frames_html}
 <h2>Figures</h2>
 {"".join(imgs)}
 <h2>Configuration</h2>
