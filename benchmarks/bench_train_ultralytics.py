@@ -64,6 +64,15 @@ def _subset_yaml(data: Path, n_train: int, work: Path) -> Path:
     return out
 
 
+def _epochs_and_seconds(results_csv: Path) -> tuple[int, float]:
+    """Epochs trained and Ultralytics' own training clock, from its results.csv."""
+    import csv
+
+    with open(results_csv, newline="", encoding="utf-8") as fh:
+        rows = [{k.strip(): v for k, v in r.items()} for r in csv.DictReader(fh)]
+    return len(rows), float(rows[-1]["time"]) if rows else 0.0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=15.0)
@@ -115,7 +124,7 @@ def main() -> None:
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     weights = out / "run" / "weights" / "last.pt"
     trained = YOLO(str(weights))
-    epochs = int(trained.ckpt.get("epoch", -1)) + 1 if trained.ckpt else -1
+    epochs, train_s = _epochs_and_seconds(out / "run" / "results.csv")
     with tempfile.TemporaryDirectory() as tmp:
         shutil.copy(weights, Path(tmp) / "last.pt")
         onnx = Path(
@@ -136,7 +145,8 @@ def main() -> None:
         "minutes": args.minutes,
         "train_wall_s": wall,
         "epochs_done": epochs,
-        "images_per_s": epochs * args.n_train / max(wall, 1e-9),
+        "train_s": train_s,
+        "images_per_s": epochs * args.n_train / max(train_s, 1e-9),
         "peak_rss_mb": peak_mb,
         "params": n_params,
         "model": {k: res[k] for k in (*KEYS, "box_mAP50")},

@@ -108,6 +108,17 @@ STEPS: list[tuple[str, list[str], str]] = [
 ]
 
 
+#: What the figures cannot say by themselves (kept with the tables they qualify).
+NOTES = [
+    "Epochs are what fits the 15 minutes: ours are planned from a calibration run, "
+    "Ultralytics re-plans with its `time` argument. Train img/s is training steps only. "
+    "The n run shared the cores with test runs for a few minutes, so its img/s is a lower "
+    "bound. The s row is a second run on a quiet machine; the first was disturbed the same "
+    "way and planned only one epoch.",
+    "",
+]
+
+
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -244,6 +255,7 @@ def assemble() -> Path:
         "",
         *(f"- {n}: {_step_line(n)}" for n in ("train-n", "train-s", "train-ultralytics")),
         "",
+        *NOTES,
     ]
     for name, title in (
         ("runtime", "Runtime latency and memory (torch-free Segmenter, onnxruntime CPU)"),
