@@ -205,7 +205,7 @@ def test_run_folder_has_every_file_column_and_key(run_dir: Path) -> None:
     # the frames where the snapshots were taken: mask, tracks and new points drawn over them
     views = sorted((run_dir / "views").glob("*.jpg"))
     assert views and page.count("data:image/jpeg;base64,") == len(views)
-    assert "km" in views[0].stem
+    assert views[-1].stem.endswith("end")
 
 
 def test_report_rebuilds_from_the_files(run_dir: Path) -> None:

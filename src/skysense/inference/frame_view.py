@@ -22,6 +22,7 @@ TRACK_BGR = (0, 220, 255)  # yellow paths
 FEATURE_BGR = (0, 200, 0)  # green: where each tracked feature is now
 POINT_BGR = (0, 0, 255)  # red: triangulated this iteration
 TRAIL_VIEWS = 6  # views of a track's path drawn
+MAX_POINTS = 300  # new points drawn at most (evenly thinned), so the cloud stays visible
 
 
 def draw_frame_view(
@@ -63,9 +64,10 @@ def draw_frame_view(
             cv2.circle(view, (int(x), int(y)), 2, FEATURE_BGR, -1, cv2.LINE_AA)
     if len(points_ned):
         px, front = pose.project(camera, np.asarray(points_ned, float))
-        ok = front & camera.in_image(px)
-        for x, y in px[ok].round().astype(int):
-            cv2.drawMarker(view, (int(x), int(y)), POINT_BGR, cv2.MARKER_CROSS, 7, 1)
+        px = px[front & camera.in_image(px)]
+        px = px[:: max(1, -(-len(px) // MAX_POINTS))]
+        for x, y in px.round().astype(int):
+            cv2.drawMarker(view, (int(x), int(y)), POINT_BGR, cv2.MARKER_CROSS, 5, 1)
     scale = min(1.0, max_side / max(view.shape[:2]))
     if scale < 1.0:
         view = cv2.resize(view, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)

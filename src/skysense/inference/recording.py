@@ -133,6 +133,7 @@ class RunRecorder:
         self.camera = clip.info.camera
         #: (label, BGR picture) of the frames where distance or time snapshots were taken
         self.views: list[tuple[str, np.ndarray]] = []
+        self._last_image: np.ndarray | None = None  # the latest sample frame (for the end view)
 
     def add(self, i: int, up: Update, missing: bool, image: np.ndarray | None = None) -> None:
         """Record one step's result (``missing``: its frame file does not exist)."""
@@ -172,7 +173,7 @@ class RunRecorder:
         )
         r = iteration_row(up, self.pipe, lo, hi, cen)
         self.rows.append(r)
-        self.last = up
+        self.last, self._last_image = up, image
         d = r["dist_nearest_cloud_m"]
         while self.pending and math.isfinite(d) and d <= self.pending[0]:
             target = self.pending.pop(0)
@@ -194,9 +195,9 @@ class RunRecorder:
         if self.peak is not None:
             self.snaps.append(self.peak)
         if self.last is not None:
-            self.snaps.append(
-                snapshot(self.pipe, self.last, "end", self.rows[-1]["dist_nearest_cloud_m"])
-            )
+            d = self.rows[-1]["dist_nearest_cloud_m"]
+            self.snaps.append(snapshot(self.pipe, self.last, "end", d))
+            self._view(self.last, self._last_image, "end", d)
         return self.snaps
 
     def speed_ms(self) -> float:
