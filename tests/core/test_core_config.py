@@ -95,3 +95,12 @@ def test_check_shape_and_range() -> None:
         check_range(-1, "speed", low=0, low_open=True)
     with pytest.raises(ConfigError, match="finite"):
         check_range(float("nan"), "x")
+
+
+def test_the_package_carries_every_shipped_config() -> None:
+    """src/skysense/configs links to configs/, so wheels and editable installs find them all."""
+    from skysense.core.paths import PACKAGE_CONFIGS, REPO_CONFIGS
+
+    shipped = sorted(p.relative_to(REPO_CONFIGS) for p in REPO_CONFIGS.rglob("*.yaml"))
+    packed = sorted(p.relative_to(PACKAGE_CONFIGS) for p in PACKAGE_CONFIGS.rglob("*.yaml"))
+    assert shipped and packed == shipped

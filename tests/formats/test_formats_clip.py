@@ -128,3 +128,20 @@ def test_bad_truth(tmp_path: Path) -> None:
     )
     with pytest.raises(DataError, match="positive"):
         read_clip(tmp_path)
+
+
+def test_files_moved_into_place_are_as_readable_as_plain_ones(tmp_path) -> None:
+    import os
+
+    from skysense.formats.clip import write_text_atomic
+    from skysense.formats.run import write_npz_atomic
+
+    old = os.umask(0o022)
+    try:
+        write_text_atomic(tmp_path / "report.html", "<html></html>")
+        write_npz_atomic(tmp_path / "grid.npz", {"a": [1, 2]})
+    finally:
+        os.umask(old)
+    for name in ("report.html", "grid.npz"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o644, name
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.npz", "report.html"]

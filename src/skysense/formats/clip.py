@@ -10,7 +10,7 @@ from __future__ import annotations
 import csv
 import math
 import os
-import tempfile
+import secrets
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -304,12 +304,21 @@ def clip_yaml_dict(info: ClipInfo) -> dict:
     return out
 
 
+def aside_path(path: Path, suffix: str = ".tmp") -> Path:
+    """A fresh hidden name next to ``path`` to write to before moving into place.
+
+    Not ``mkstemp``: its files are private (0o600), and a report or a clip moved into place
+    from one would not be readable by others; files opened by name get the usual umask mode.
+    """
+    return path.parent / f".{path.name}.{secrets.token_hex(6)}{suffix}"
+
+
 def write_text_atomic(path: Path, text: str) -> None:
     """Write a text file aside and move it into place, so a reader never sees half of it."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = aside_path(path)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+        with open(tmp, "x", encoding="utf-8", newline="") as fh:
             fh.write(text)
         os.replace(tmp, path)
     except BaseException:

@@ -11,14 +11,13 @@ import io
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from skysense.core.errors import DataError
-from skysense.formats.clip import write_text_atomic
+from skysense.formats.clip import aside_path, write_text_atomic
 
 CONFIG_FILE = "config.yaml"
 ITERATIONS_FILE = "iterations.csv"
@@ -157,8 +156,7 @@ def write_npz_atomic(path: str | Path, arrays: Mapping[str, np.ndarray]) -> None
     """Write a compressed .npz aside and move it into place."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".npz")
-    os.close(fd)
+    tmp = aside_path(p, ".npz")
     try:
         np.savez_compressed(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
         os.replace(tmp, p)
