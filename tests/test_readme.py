@@ -12,6 +12,8 @@ import glob
 import re
 import shlex
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -28,7 +30,7 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 SHRINK = [
     (r"--n (200|1300) --size 640x480", "--n 8 --size 160x120"),
     (r"(sim clip .*)$", r"\1 --max-frames 8 --size 320x240"),
-    (r"(skysense train .*)$", r"\1 --epochs 1"),
+    (r"(skysense(\.cli)? train .*)$", r"\1 --epochs 1"),
     (r"configs/train/cpu_small\.yaml", "configs/train/ci.yaml"),
     (r"--train-minutes \S+", "--train-minutes 0.5"),
     (r"(?<![\w/.])configs/", f"{REPO_CONFIGS.as_posix()}/"),
@@ -42,7 +44,7 @@ def readme_blocks(lang: str) -> list[str]:
 
 def readme_commands() -> list[str]:
     lines = [ln.strip() for block in readme_blocks("sh") for ln in block.splitlines()]
-    return [ln.split("  #")[0].strip() for ln in lines if ln.startswith("skysense ")]
+    return [ln.split("  #")[0].strip() for ln in lines if ln.startswith(("skysense ", "torchrun "))]
 
 
 def _stand_ins(root: Path) -> None:
@@ -87,6 +89,12 @@ def test_readme_commands_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
         if line.startswith("skysense demo"):
             continue  # tests/test_demo.py runs the demo
         args = _shrink(line)
+        if line.startswith("torchrun "):  # two real processes, as a user starts them
+            torchrun = Path(sys.executable).with_name("torchrun")
+            done = subprocess.run([str(torchrun), *args], capture_output=True, text=True,
+                                  timeout=600)
+            assert done.returncode == 0, f"README command failed: {line}\n{done.stderr[-2000:]}"
+            continue
         assert main(args) == 0, f"README command failed: {line}\n(run as: skysense {args})"
     for block in readme_blocks("python"):
         exec(compile(block, str(README), "exec"), {})
