@@ -104,3 +104,11 @@ def test_the_package_carries_every_shipped_config() -> None:
     shipped = sorted(p.relative_to(REPO_CONFIGS) for p in REPO_CONFIGS.rglob("*.yaml"))
     packed = sorted(p.relative_to(PACKAGE_CONFIGS) for p in PACKAGE_CONFIGS.rglob("*.yaml"))
     assert shipped and packed == shipped
+
+
+def test_config_folders_are_listed_once(tmp_path, monkeypatch) -> None:
+    from skysense.core.paths import config_dirs
+
+    monkeypatch.chdir(tmp_path)
+    dirs = config_dirs()
+    assert dirs and len({d.resolve() for d in dirs}) == len(dirs)

@@ -52,3 +52,13 @@ def test_large_frames_are_shrunk_and_gray_frames_become_colour() -> None:
                            cam, caption="frame 7")
     assert view.shape == (720, 960, 3)
     assert view[5:30, 5:100].max() > 200  # the caption is written (anti-aliased white)
+
+
+def test_a_rerun_replaces_the_earlier_runs_pictures(tmp_path) -> None:
+    from skysense.inference.runner import _write_views
+
+    views = tmp_path / "views"
+    views.mkdir()
+    (views / "03_3.8_km.jpg").write_bytes(b"from a longer run")
+    _write_views(views, [("end", np.zeros((8, 8, 3), np.uint8))])
+    assert sorted(p.name for p in views.iterdir()) == ["00_end.jpg"]

@@ -8,22 +8,15 @@ the estimation pipeline and writes the run folder with its report.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import click
 
-from skysense.commands._common import SIZE
+from skysense.commands._common import SIZE, progress
 
 #: The model shipped in the package, trained by ``skysense train`` on ``skysense sim`` data
 #: (recipe configs/train/demo.yaml; the README's "The shipped model" reproduces it).
 SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "assets" / "skysense-cloud-n.onnx"
-
-
-def _progress(items: Iterable, total: int | None = None, desc: str = "") -> Iterator:
-    from skysense.commands._common import progress
-
-    return progress(items, total=total, desc=desc)
 
 
 def _clip_matches(clip_dir: Path, settings: dict) -> bool:
@@ -46,7 +39,7 @@ def _render_clip(clip_dir: Path, settings: dict) -> None:
         size=tuple(settings["size"]),
         max_frames=settings["max_frames"],
     )
-    render_clip(scenario, clip_dir, progress=_progress)
+    render_clip(scenario, clip_dir, progress=progress)
     (clip_dir / "demo.json").write_text(json.dumps(settings))
 
 
@@ -61,7 +54,7 @@ def _train_model(out: Path, n_images: int, minutes: float) -> Path:
     data = out / "dataset"
     if not (data / "dataset.yaml").is_file():
         click.echo(f"rendering {n_images} training images into {data}", err=True)
-        render_dataset(data, n_images, size=(640, 480), seed=1, progress=_progress)
+        render_dataset(data, n_images, size=(640, 480), seed=1, progress=progress)
     cfg = load_train_config(
         config_path("train/demo.yaml"),
         overrides={"time_budget_min": minutes, "max_images": 0},
@@ -172,7 +165,7 @@ def headline(m: dict, model: Path, report: Path) -> str:
         return "never" if v is None else f"{v / 1000:.1f} km"
 
     def pct(v: float | None) -> str:
-        return "n/a" if v is None else f"{100 * v:.0f} %"
+        return "n/a" if v is None else f"{100 * v:.1f} %"
 
     rt = m.get("realtime_factor")
     return "\n".join(

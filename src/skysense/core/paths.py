@@ -21,7 +21,9 @@ def config_dirs() -> list[Path]:
     if env:
         dirs.append(Path(env))
     dirs += [Path.cwd() / "configs", REPO_CONFIGS, PACKAGE_CONFIGS]
-    return [d for d in dirs if d.is_dir()]
+    # in a checkout the package's copy is a link to the repository's: list each folder once
+    unique = {d.resolve(): d for d in reversed(dirs) if d.is_dir()}
+    return [d for d in dirs if d.is_dir() and unique.get(d.resolve()) is d]
 
 
 def config_path(relative: str) -> Path:

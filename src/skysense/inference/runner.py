@@ -21,7 +21,7 @@ import numpy as np
 
 from skysense.core.config import dump_config
 from skysense.core.errors import DataError
-from skysense.formats.clip import Clip, write_text_atomic
+from skysense.formats.clip import Clip, aside_path, write_text_atomic
 from skysense.formats.run import (
     CONFIG_FILE,
     GRID_FILE,
@@ -230,7 +230,13 @@ def _metrics(
 
 
 def _write_views(folder: Path, views: list[tuple[str, np.ndarray]]) -> None:
-    """The frame pictures as NN_label.jpg (each written aside, then moved into place)."""
+    """The frame pictures as NN_label.jpg (each written aside, then moved into place).
+
+    Pictures of an earlier run into the same folder are removed first: the report shows every
+    picture in ``views/``, and a shorter run must not inherit the longer run's frames.
+    """
+    for old in folder.glob("*.jpg") if folder.is_dir() else ():
+        old.unlink()
     if not views:
         return
     folder.mkdir(exist_ok=True)
@@ -238,9 +244,10 @@ def _write_views(folder: Path, views: list[tuple[str, np.ndarray]]) -> None:
         slug = "".join(ch if ch.isalnum() or ch in ".-" else "_" for ch in label).strip("_")
         ok, data = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])
         if ok:
-            tmp = folder / f".{k:02d}.tmp.jpg"
+            path = folder / f"{k:02d}_{slug}.jpg"
+            tmp = aside_path(path, ".jpg")
             tmp.write_bytes(data.tobytes())
-            os.replace(tmp, folder / f"{k:02d}_{slug}.jpg")
+            os.replace(tmp, path)
 
 
 def _write(
