@@ -11,7 +11,7 @@ writes ``bench.json`` and ``bench.md`` into ``--out``.
 Not a test: figures depend on the machine and on what else runs on it.
 
     .venv/bin/python benchmarks/bench_train.py [--minutes 15] [--out bench-out/train]
-        [--data DIR] [--imgsz 320] [--threads 0]
+        [--data DIR] [--imgsz 320 | --imgsz 288,384] [--threads 0]
 """
 
 from __future__ import annotations
@@ -53,15 +53,23 @@ def _dataset(args: argparse.Namespace) -> Path:
     return data
 
 
-def _evaluate(segmenter, samples, names, max_det: int) -> dict:
-    from skysense.metrics import SegmentationEvaluator
+def _evaluate(segmenter, samples, names, max_det: int, by_size: bool = False) -> dict:
+    from skysense.metrics import SegmentationEvaluator, SizeBreakdown
 
     ev = SegmentationEvaluator(names, max_det=max_det)
-    t0 = time.perf_counter()
+    sizes = SizeBreakdown(max_det) if by_size else None
+    spent = 0.0
     for s in samples:
-        ev.process(s, segmenter(s.image))
+        t0 = time.perf_counter()
+        pred = segmenter(s.image)
+        spent += time.perf_counter() - t0
+        ev.process(s, pred)
+        if sizes is not None:
+            sizes.process(s, pred)
     out = ev.evaluate()
-    out["ms_per_image"] = (time.perf_counter() - t0) * 1000 / max(len(samples), 1)
+    out["ms_per_image"] = spent * 1000 / max(len(samples), 1)
+    if sizes is not None:
+        out["by_size"] = sizes.evaluate()
     return out
 
 
@@ -71,7 +79,9 @@ def main() -> None:
     ap.add_argument("--out", default="bench-out/train")
     ap.add_argument("--data", default=None, help="reuse this dataset (train/ and val/ splits)")
     ap.add_argument("--config", default=str(REPO / "configs" / "train" / "cpu_small.yaml"))
-    ap.add_argument("--imgsz", type=int, default=None, help="default: the recipe's")
+    ap.add_argument(
+        "--imgsz", default=None, help="input side, or H,W (e.g. 288,384); default: the recipe's"
+    )
     ap.add_argument(
         "--model", default=None, help="model size (configs/model/NAME.yaml); default: the recipe's"
     )
@@ -94,6 +104,7 @@ def main() -> None:
 
     from skysense.datasets import open_dataset
     from skysense.inference.classical import ClassicalSegmenter
+    from skysense.metrics import format_sizes
     from skysense.training.checkpoint import load_model
     from skysense.training.config import load_train_config
     from skysense.training.model import count_parameters
@@ -108,13 +119,15 @@ def main() -> None:
     n_train = len(td.train)
     over = {"max_images": args.n_train, "max_val_images": args.val_during, "threads": args.threads}
     if args.imgsz:
-        over["imgsz"] = args.imgsz
+        sides = [int(v) for v in args.imgsz.split(",")]
+        over["imgsz"] = sides[0] if len(sides) == 1 else sides
     if args.model:
         over["model"] = args.model
     cfg = load_train_config(args.config, overrides=over)
 
     # calibration: a few steps and one small validation per thread count, to pick the faster
-    # (on a shared machine one thread often beats two) and plan the epochs in the budget
+    # (on a shared machine one thread often beats two) and plan the epochs in the budget; with
+    # the sample cache on, a second calibration epoch measures the cached (steady) speed
     t0 = time.monotonic()
     best = None
     cores = torch.get_num_threads()
@@ -125,25 +138,32 @@ def main() -> None:
             args.config,
             overrides={
                 **over,
-                "epochs": 1,
+                "epochs": 2 if cfg.cache else 1,
                 "plot_samples": 0,
                 "threads": threads,
                 "max_images": args.calib_steps * cfg.batch,
             },
         )
-        row = train(ccfg, data=data, out=calib, show_progress=False).history[0]
-        ips = row["images"] / row["train_s"]
-        print(f"calibration with {threads} thread(s): {ips:.2f} images/s", file=sys.stderr)
+        hist = train(ccfg, data=data, out=calib, show_progress=False).history
+        first_ips = hist[0]["images"] / hist[0]["train_s"]
+        ips = hist[-1]["images"] / hist[-1]["train_s"]
+        print(
+            f"calibration with {threads} thread(s): {first_ips:.2f} images/s first epoch, "
+            f"{ips:.2f} after",
+            file=sys.stderr,
+        )
         if best is None or ips > best[1]:
-            best = (threads, ips, row["time_s"] - row["train_s"])
+            best = (threads, ips, first_ips, hist[-1]["time_s"] - hist[-1]["train_s"])
     calib_s = time.monotonic() - t0
-    threads, ips, val_s = best
+    threads, ips, first_ips, val_s = best
     over["threads"] = threads
     budget_s = args.minutes * 60
-    epochs = max(1, math.floor(budget_s / (n_train / ips + val_s)))
+    # the first epoch runs at first_ips (files read and resized), the others at ips
+    first_extra = n_train / first_ips - n_train / ips
+    epochs = max(1, math.floor((budget_s - first_extra) / (n_train / ips + val_s)))
     print(
-        f"calibration: {ips:.1f} images/s, validation {val_s:.1f} s -> {epochs} epochs "
-        f"in {args.minutes:g} min",
+        f"calibration: {ips:.1f} images/s (first epoch {first_ips:.1f}), validation "
+        f"{val_s:.1f} s -> {epochs} epochs in {args.minutes:g} min",
         file=sys.stderr,
     )
 
@@ -163,7 +183,11 @@ def main() -> None:
     val = [val[i] for i in range(min(args.n_val, len(val)))]
     names = dict(enumerate(td.names))
     net = _evaluate(
-        TorchSegmenter(run / "last.pt", conf=0.001, max_det=args.max_det), val, names, args.max_det
+        TorchSegmenter(run / "last.pt", conf=0.001, max_det=args.max_det),
+        val,
+        names,
+        args.max_det,
+        by_size=True,
     )
     classical = _evaluate(ClassicalSegmenter(), val, names, args.max_det)
     params = count_parameters(load_model(run / "last.pt"))
@@ -184,6 +208,7 @@ def main() -> None:
         "torch_threads": threads,
         "model_name": str(cfg.model),
         "model": {k: net[k] for k in (*KEYS, "box_mAP50")},
+        "model_by_size": net["by_size"],
         "classical": {k: classical[k] for k in KEYS},
         "bar_mAP50": 0.6,
     }
@@ -204,6 +229,8 @@ def main() -> None:
         f"| classical baseline | {classical['mAP50']:.3f} | {classical['mAP50_95']:.3f} | "
         f"{classical['precision']:.3f} | {classical['recall']:.3f} | "
         f"{classical['pixel_iou']:.3f} | - | - |",
+        "",
+        format_sizes(net["by_size"]),
         "",
         f"bar: mask mAP50 >= 0.6 -> {'met' if net['mAP50'] >= 0.6 else 'NOT met'}; "
         f"peak memory < 6 GB -> {'met' if peak_gb < 6 else 'NOT met'}",

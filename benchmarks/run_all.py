@@ -108,6 +108,13 @@ STEPS: list[tuple[str, list[str], str]] = [
 ]
 
 
+#: the training rows of the segmentation table and the bench.json each comes from
+TRAIN_ROWS = (
+    ("skysense n", "bench-out/train/bench.json"),
+    ("skysense s", "bench-out/train-s/bench.json"),
+    ("Ultralytics YOLOv8n-seg", "bench-out/train-ultralytics/bench.json"),
+)
+
 #: What the figures cannot say by themselves (kept with the tables they qualify).
 NOTES = [
     "Epochs are what fits the 15 minutes: ours are planned from a calibration run, "
@@ -191,26 +198,27 @@ def _step_line(name: str) -> str:
     )
 
 
+def _input(r: dict) -> str:
+    size = r.get("imgsz", 320)
+    return f"{size[1]}×{size[0]}" if isinstance(size, list) else f"{size}×{size}"
+
+
 def segmentation_table() -> str:
     rows = [
-        "| model | params | epochs | mask mAP50 | mask mAP50-95 | precision | recall | "
-        "pixel IoU | box mAP50 | train img/s | peak RSS |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| model | params | input (w×h) | epochs | mask mAP50 | mask mAP50-95 | precision | "
+        "recall | pixel IoU | box mAP50 | train img/s | peak RSS |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     classical = None
-    for label, path in (
-        ("skysense n", "bench-out/train/bench.json"),
-        ("skysense s", "bench-out/train-s/bench.json"),
-        ("Ultralytics YOLOv8n-seg", "bench-out/train-ultralytics/bench.json"),
-    ):
+    for label, path in TRAIN_ROWS:
         r = _json(path)
         if r is None:
-            rows.append(f"| {label} | not run | | | | | | | | | |")
+            rows.append(f"| {label} | not run | | | | | | | | | | |")
             continue
         m = r["model"]
         classical = classical or r.get("classical")
         rows.append(
-            f"| {label} | {r['params'] / 1e6:.2f} M | {r.get('epochs_done', '?')} | "
+            f"| {label} | {r['params'] / 1e6:.2f} M | {_input(r)} | {r.get('epochs_done', '?')} | "
             f"{m['mAP50']:.3f} | {m['mAP50_95']:.3f} | {m['precision']:.3f} | "
             f"{m['recall']:.3f} | {m['pixel_iou']:.3f} | {m.get('box_mAP50', float('nan')):.3f} "
             f"| {r['images_per_s']:.1f} | {r['peak_rss_mb'] / 1024:.2f} GB |"
@@ -218,15 +226,34 @@ def segmentation_table() -> str:
     if classical:
         c = classical
         rows.append(
-            f"| classical (red/blue ratio + Otsu + texture) | - | - | {c['mAP50']:.3f} | "
+            f"| classical (red/blue ratio + Otsu + texture) | - | 640×480 | - | {c['mAP50']:.3f} | "
             f"{c['mAP50_95']:.3f} | {c['precision']:.3f} | {c['recall']:.3f} | "
             f"{c['pixel_iou']:.3f} | - | - | - |"
         )
     rows.append(
-        "| paper, YOLOv8l-seg on MLAD-C (RTX 3090; table 4) | 46 M | | 0.608 | 0.457 | "
+        "| paper, YOLOv8l-seg on MLAD-C (RTX 3090; table 4) | 46 M | 640×640 | | 0.608 | 0.457 | "
         "0.889 | 0.547 | | | | |"
     )
     return "\n".join(rows)
+
+
+def size_table() -> str:
+    """Mask AP by COCO area range for the rows that have it (bench_train.py computes it)."""
+    rows = [
+        "| model | small < 32² px: inst / mAP50 / 50-95 | medium | large > 96² px |",
+        "|---|---|---|---|",
+    ]
+    for label, path in TRAIN_ROWS:
+        r = _json(path)
+        sizes = (r or {}).get("model_by_size")
+        if not sizes:
+            continue
+        cells = [
+            f"{sizes[k]['instances']} / {sizes[k]['mAP50']:.3f} / {sizes[k]['mAP50_95']:.3f}"
+            for k in ("small", "medium", "large")
+        ]
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(rows) if len(rows) > 2 else ""
 
 
 def assemble() -> Path:
@@ -246,12 +273,17 @@ def assemble() -> Path:
         "## Segmentation",
         "",
         "1,000 training and 300 held-out synthetic images (`skysense sim dataset`, 640×480, "
-        "seed 1), 320 px network input, 15 minutes of training on the 2 CPU cores for each "
-        "learned model, all scored by skysense's evaluator (numpy; cross-checked against "
-        "pycocotools) on the 300 held-out images with the final weights (no selection on "
-        "them). The paper's row is on real MLAD-C images and is not directly comparable.",
+        "seed 1), 15 minutes of training on the 2 CPU cores for each learned model at the "
+        "input size in its row, all scored by skysense's evaluator (numpy; cross-checked "
+        "against pycocotools) on the 300 held-out images with the final weights (no selection "
+        "on them). The paper's row is on real MLAD-C images and is not directly comparable.",
         "",
         segmentation_table(),
+        "",
+        "Mask AP by object size (pycocotools COCOeval, COCO's area ranges in the 640×480 "
+        "images' pixels; `skysense eval --by-size` prints the same):",
+        "",
+        size_table() or "*not measured*",
         "",
         *(f"- {n}: {_step_line(n)}" for n in ("train-n", "train-s", "train-ultralytics")),
         "",

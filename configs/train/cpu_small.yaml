@@ -19,6 +19,8 @@ ema_decay: 0.9995
 ema_tau: 100.0
 seed: 0
 workers: 0
+cache: true
+amp: auto
 augment:
   min_area: 16.0
   transforms:

@@ -79,6 +79,28 @@ def test_export_writes_ultralytics_layout_and_passes_parity(checkpoint, tmp_path
         assert res.masks.shape[1:] == (50, 90)
 
 
+def test_a_rectangular_training_size_exports_and_segments_like_torch(checkpoint, tmp_path) -> None:
+    """A checkpoint trained at imgsz [h, w] exports at (h, w); the ONNX runtime and the torch
+    segmenter give the same masks on a 4:3 image, which fills that input without padding."""
+    from skysense.training.predict import TorchSegmenter
+
+    ckpt = torch.load(checkpoint, weights_only=False)
+    ckpt["imgsz"], ckpt["train_config"]["imgsz"] = [IMGSZ, IMGSZ + 32], [IMGSZ, IMGSZ + 32]
+    rect = tmp_path / "rect.pt"
+    save_checkpoint(rect, ckpt)
+    out = tmp_path / "rect.onnx"
+    assert main(["export", "--weights", str(rect), "--out", str(out)]) == 0
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert ast.literal_eval(props["imgsz"]) == [IMGSZ, IMGSZ + 32]
+    seg = Segmenter(out, conf=0.01)
+    ref = TorchSegmenter(rect, conf=0.01)
+    assert seg.input_shape == (IMGSZ, IMGSZ + 32) == ref.imgsz
+    image = (np.random.default_rng(0).random((48, 72, 3)) * 255).astype(np.uint8)
+    a, b = seg(image), ref(image)
+    assert a.masks.shape[1:] == (48, 72) and len(a.scores) == len(b.scores) > 0
+    np.testing.assert_allclose(np.sort(a.scores), np.sort(b.scores), atol=2e-3)
+
+
 def test_a_wrong_export_fails_parity_and_keeps_the_old_file(checkpoint, tmp_path, monkeypatch,
                                                             capsys) -> None:
     import skysense.export.onnx_export as ox

@@ -141,3 +141,18 @@ def test_eval_onnx_model_end_to_end(tmp_path) -> None:
     res = json.loads(out.read_text())
     assert res["images"] == 3 and res["predictions"] == 3
     assert res["mAP50"] == pytest.approx(0.995) and res["pixel_iou"] > 0.95
+
+
+def test_eval_by_size_prints_and_writes_the_ranges(toy, tmp_path, capsys) -> None:
+    out = tmp_path / "sizes.json"
+    rc = main(["eval", "--model", "classical", "--data", str(toy), "--by-size",
+               "--json", str(out)])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "mask AP by size (COCO)" in printed and "small (< 32² px)" in printed
+    res = json.loads(out.read_text())
+    sizes = res["by_size"]
+    assert set(sizes) == {"all", "small", "medium", "large"}
+    assert sizes["all"]["instances"] == res["instances"]
+    assert sum(sizes[k]["instances"] for k in ("small", "medium", "large")) == res["instances"]
+    assert sizes["all"]["mAP50"] == pytest.approx(res["coco_mAP50"], abs=1e-6)

@@ -114,12 +114,15 @@ def format_table(metrics: dict[str, Any]) -> str:
 
 
 def evaluate_dataset(predictor: Any, dataset: Any, names: dict[int, str], pixel_conf: float,
-                     max_det: int, show_progress: bool = True) -> dict[str, Any]:
-    """Run ``predictor`` over ``dataset`` (Samples) into one evaluator; adds ``ms_per_image``."""
+                     max_det: int, show_progress: bool = True,
+                     by_size: bool = False) -> dict[str, Any]:
+    """Run ``predictor`` over ``dataset`` (Samples) into one evaluator; adds ``ms_per_image``
+    and, with ``by_size``, ``by_size`` (mask AP per COCO area range, pycocotools)."""
     from skysense.commands._common import progress
-    from skysense.metrics import SegmentationEvaluator
+    from skysense.metrics import SegmentationEvaluator, SizeBreakdown
 
     ev = SegmentationEvaluator(names, max_det=max_det, pixel_conf=pixel_conf)
+    sizes = SizeBreakdown(max_det) if by_size else None
     total = len(dataset) if hasattr(dataset, "__len__") else None
     spent = 0.0
     items = progress(dataset, total=total, desc="eval", unit="img") if show_progress else dataset
@@ -128,8 +131,12 @@ def evaluate_dataset(predictor: Any, dataset: Any, names: dict[int, str], pixel_
         pred = predictor(sample.image)
         spent += time.perf_counter() - t0
         ev.process(sample, pred)
+        if sizes is not None:
+            sizes.process(sample, pred)
     metrics = ev.evaluate()
     metrics["ms_per_image"] = 1e3 * spent / max(metrics["images"], 1)
+    if sizes is not None:
+        metrics["by_size"] = sizes.evaluate()
     return metrics
 
 
@@ -150,8 +157,11 @@ def evaluate_dataset(predictor: Any, dataset: Any, names: dict[int, str], pixel_
 @click.option("--max-det", default=300, show_default=True, help="Detections kept per image.")
 @click.option("--pixel-conf", default=0.25, show_default=True,
               help="Score an instance needs to count in the pixel metrics' union mask.")
+@click.option("--by-size", is_flag=True,
+              help="Also mask AP per COCO area range (small < 32² px, medium, large > 96² px), "
+                   "by pycocotools.")
 def eval_cmd(model: str, data: str, split: str, json_path: str | None, conf: float, iou: float,
-             imgsz: int | None, max_det: int, pixel_conf: float) -> None:
+             imgsz: int | None, max_det: int, pixel_conf: float, by_size: bool) -> None:
     """Evaluate a segmenter on a labelled dataset split.
 
     Instance metrics are Ultralytics' (yolo val): precision and recall at the confidence of
@@ -163,6 +173,7 @@ def eval_cmd(model: str, data: str, split: str, json_path: str | None, conf: flo
       skysense eval --model runs/train/best.pt --data synth --json val.json
       skysense eval --model model.onnx --data MLAD-C/augmented_mladc/mladc.yaml
       skysense eval --model classical --data synth --split val
+      skysense eval --model model.onnx --data synth --by-size
     """
     from skysense.datasets import open_dataset
 
@@ -174,12 +185,18 @@ def eval_cmd(model: str, data: str, split: str, json_path: str | None, conf: flo
     names = dict(enumerate(getattr(dataset, "names", None) or []))
     predictor = build_predictor(model, conf, iou, imgsz, max_det)
     try:
-        metrics = evaluate_dataset(predictor, dataset, names, pixel_conf, max_det)
+        metrics = evaluate_dataset(predictor, dataset, names, pixel_conf, max_det,
+                                   by_size=by_size)
     except OSError as exc:
         raise DataError(f"cannot read the dataset: {exc}", data) from exc
     metrics = {**metrics, "model": model, "data": str(data), "split": split, "conf": conf,
                "iou": iou, "max_det": max_det, "pixel_conf": pixel_conf}
     click.echo(format_table(metrics))
+    if by_size:
+        from skysense.metrics.by_size import format_sizes
+
+        click.echo("")
+        click.echo(format_sizes(metrics["by_size"]))
     if json_path:
         write_json_atomic(Path(json_path), metrics)
         click.echo(f"wrote {json_path}", err=True)

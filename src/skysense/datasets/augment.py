@@ -80,12 +80,16 @@ class Augmenter:
 
         walk(self.compose)
 
-    def __call__(self, sample: Sample, rng: np.random.Generator) -> Sample:
+    def __call__(
+        self, sample: Sample, rng: np.random.Generator, min_area: float | None = None
+    ) -> Sample:
         """Augment one sample (the input is not modified).
 
         Args:
             sample: the sample (image (H, W) or (H, W, 3) uint8 BGR; masks (N, H, W)).
             rng: the only source of randomness; the same generator state gives the same output.
+            min_area: drop pieces smaller than this (px²); default the recipe's ``min_area``
+                (the trainer scales it when it augments a resized sample).
 
         Returns:
             A new Sample whose masks, polygons and classes follow the transformed image.
@@ -98,8 +102,9 @@ class Augmenter:
         image = cv2.cvtColor(out["image"], cv2.COLOR_RGB2GRAY if gray else cv2.COLOR_RGB2BGR)
         h, w = image.shape[:2]
         new_masks, polygons, classes = [], [], []
+        area = self.cfg.min_area if min_area is None else float(min_area)
         for m, cls in zip(out["masks"], sample.classes, strict=True):
-            pieces, polys = mask_to_instances(np.asarray(m), self.cfg.min_area, self.cfg.epsilon_px)
+            pieces, polys = mask_to_instances(np.asarray(m), area, self.cfg.epsilon_px)
             new_masks.extend(pieces)
             polygons.extend(polys)
             classes.extend([int(cls)] * len(polys))

@@ -27,6 +27,7 @@ from skysense.formats.model import (
     OUTPUT_DETECTIONS,
     OUTPUT_PROTOS,
     format_metadata,
+    input_hw,
     letterbox,
 )
 
@@ -88,10 +89,10 @@ def build_metadata(ckpt: dict[str, Any], cfg: Any, imgsz: tuple[int, int], batch
 
 def _parse_imgsz(imgsz: int | tuple[int, int] | None, ckpt: dict[str, Any]) -> tuple[int, int]:
     size = imgsz if imgsz is not None else ckpt.get("imgsz") or 320
-    hw = (int(size), int(size)) if isinstance(size, int | float) else (int(size[0]), int(size[1]))
-    if min(hw) < 32 or hw[0] % 32 or hw[1] % 32:
-        raise ConfigError(f"imgsz must be a positive multiple of 32, got {size}")
-    return hw
+    try:
+        return input_hw(size)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
 
 
 def parity_inputs(channels: int, imgsz: tuple[int, int], real_images: list[Path] | None,

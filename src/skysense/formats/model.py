@@ -49,6 +49,21 @@ SKYSENSE_KEYS: tuple[str, ...] = ("skysense_version", "skysense_model_config",
                                   "skysense_train_config", "skysense_metrics")
 
 
+def input_hw(imgsz: int | tuple[int, int] | list[int]) -> tuple[int, int]:
+    """A network input size as (height, width): one int is a square, a pair is (h, w) as in
+    Ultralytics' ``imgsz=[h, w]``. Raises ValueError unless both are positive multiples of 32
+    (the largest stride)."""
+    if isinstance(imgsz, int | float):
+        hw = (int(imgsz), int(imgsz))
+    elif isinstance(imgsz, list | tuple) and len(imgsz) == 2:
+        hw = (int(imgsz[0]), int(imgsz[1]))
+    else:
+        raise ValueError(f"imgsz must be an int or [height, width], got {imgsz!r}")
+    if min(hw) < 32 or hw[0] % 32 or hw[1] % 32:
+        raise ValueError(f"imgsz must be positive multiples of 32, got {imgsz!r}")
+    return hw
+
+
 def anchor_count(height: int, width: int, strides: tuple[int, ...] = STRIDES) -> int:
     """Anchors of a raw head for an input of this size (640x640 -> 8400).
 

@@ -4,6 +4,7 @@ numpy and pycocotools only: never torch (the runtime installs without it).
 """
 
 from skysense.metrics.ap import IOU_THRESHOLDS, APResult, ap_coco, ap_per_class, ap_ultralytics
+from skysense.metrics.by_size import AREA_RANGES, SizeBreakdown, format_sizes
 from skysense.metrics.estimation import (
     OUTLIER_BINS,
     cells_vs_truth,
@@ -15,16 +16,19 @@ from skysense.metrics.matching import box_iou, mask_iou, masks_to_boxes, match_p
 from skysense.metrics.segmentation import SegmentationEvaluator, pixel_scores
 
 __all__ = [
+    "AREA_RANGES",
     "IOU_THRESHOLDS",
     "OUTLIER_BINS",
     "APResult",
     "SegmentationEvaluator",
+    "SizeBreakdown",
     "ap_coco",
     "ap_per_class",
     "ap_ultralytics",
     "box_iou",
     "cells_vs_truth",
     "estimation_summary",
+    "format_sizes",
     "mask_iou",
     "masks_to_boxes",
     "match_predictions",

@@ -16,6 +16,7 @@ from typing import Any, Literal
 from skysense.core.config import load_config, parse_config
 from skysense.core.errors import ConfigError
 from skysense.core.paths import config_path, known_configs
+from skysense.formats.model import input_hw
 
 
 @dataclass(frozen=True)
@@ -78,7 +79,8 @@ class TrainConfig:
         out: the run folder (``--out`` overrides it).
         epochs: passes over the training split.
         batch: images per step (per process under torchrun).
-        imgsz: square network input side, a multiple of 32.
+        imgsz: network input: one side (a square) or [height, width], multiples of 32;
+            [288, 384] fits 4:3 images without padding.
         optimizer: ``adamw`` or ``sgd``.
         lr0: peak learning rate; lrf: final lr as a fraction of lr0.
         momentum: SGD momentum / AdamW beta1.
@@ -88,9 +90,15 @@ class TrainConfig:
         ema_decay: EMA decay (with YOLOv8's ramp ``decay * (1 - exp(-updates / ema_tau))``).
         seed: everything random derives from it (shuffling, augmentation, jitter).
         workers: DataLoader worker processes (0 = in the main process).
+        cache: keep every training sample, resized to the input, in memory after its first
+            use (about 0.3 MB per 640x480 image at 320 px). Each process keeps its own; with
+            DataLoader workers each worker does, and only for one epoch, so it pays with
+            ``workers: 0`` (the CPU recipes).
         threads: torch intra-op threads of the process (0 = torch's default, one per core);
             1 is much faster when other jobs share the cores.
         augment: an ``AugmentConfig`` mapping for skysense.datasets (null = no augmentation).
+        amp: mixed precision: ``auto`` = bfloat16 autocast where the device computes it
+            natively (``skysense.training.precision``), ``bf16`` = always, ``off`` = float32.
         jitter: strength of the batched photometric jitter on the training device (0 = off).
         val_conf, val_iou, max_det: decoding thresholds used for validation.
         max_images: use only the first N training images (0 = all).
@@ -105,7 +113,7 @@ class TrainConfig:
     out: str = "runs/train"
     epochs: int = 30
     batch: int = 8
-    imgsz: int = 320
+    imgsz: int | tuple[int, int] = 320
     optimizer: Literal["adamw", "sgd"] = "adamw"
     lr0: float = 0.002
     lrf: float = 0.05
@@ -118,8 +126,10 @@ class TrainConfig:
     ema_tau: float = 200.0
     seed: int = 0
     workers: int = 0
+    cache: bool = False
     threads: int = 0
     augment: dict[str, Any] | None = None
+    amp: Literal["auto", "bf16", "off"] = "off"
     jitter: float = 0.0
     val_conf: float = 0.001
     val_iou: float = 0.7
@@ -130,9 +140,16 @@ class TrainConfig:
     plot_samples: int = 4
     loss: LossConfig = field(default_factory=LossConfig)
 
+    @property
+    def input_shape(self) -> tuple[int, int]:
+        """The network input as (height, width)."""
+        return input_hw(self.imgsz)
+
     def __post_init__(self) -> None:
-        if self.imgsz < 32 or self.imgsz % 32:
-            raise ConfigError(f"imgsz must be a positive multiple of 32, got {self.imgsz}")
+        try:
+            input_hw(self.imgsz)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from exc
         if self.epochs < 1 or self.batch < 1:
             raise ConfigError("epochs and batch must be at least 1")
         if self.lr0 <= 0 or not 0 < self.lrf <= 1:

@@ -1,4 +1,11 @@
-"""From dataset Samples to training batches: augmentation, letterbox, instance targets.
+"""From dataset Samples to training batches: fit, augmentation, letterbox, instance targets.
+
+Each sample is first resized to the size the letterbox would give it (``fit_to_input``), then
+augmented, then padded: the per-sample work (albumentations, mask tracing) runs on the network's
+pixels, not the file's, as Ultralytics' loader does (``load_image`` resizes first). For a 640x480
+file at 320 px that is a quarter of the pixels; the un-augmented result is the same as
+letterboxing the file directly. ``cache=True`` keeps the fitted samples in memory (masks
+bit-packed), so from the second epoch on no file is read or decoded.
 
 Randomness: the augmentation of sample ``i`` in epoch ``e`` draws from
 ``np.random.default_rng((seed, e, i))``, so a batch does not depend on the worker that built it,
@@ -9,7 +16,9 @@ gives), which would still tie the draws to the worker layout.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
@@ -17,7 +26,7 @@ import numpy as np
 import torch
 
 from skysense.datasets.sample import Sample
-from skysense.formats.model import PAD_VALUE, Letterbox, letterbox
+from skysense.formats.model import PAD_VALUE, Letterbox, input_hw, letterbox, letterbox_params
 
 
 def to_channels(image: np.ndarray, channels: int) -> np.ndarray:
@@ -30,51 +39,78 @@ def to_channels(image: np.ndarray, channels: int) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
 
-def prepare_image(image: np.ndarray, imgsz: int, channels: int) -> tuple[np.ndarray, Letterbox]:
-    """Letterbox an image to (imgsz, imgsz) and return it CHW uint8 with its geometry.
+#: a network input size: one side (square) or (height, width)
+ImgSize = int | tuple[int, int]
+
+
+def prepare_image(image: np.ndarray, imgsz: ImgSize, channels: int) -> tuple[np.ndarray, Letterbox]:
+    """Letterbox an image to the input size and return it CHW uint8 with its geometry.
 
     The same steps as Ultralytics' predictor (letterbox with 114, BGR -> RGB, HWC -> CHW);
     dividing by 255 happens on the device.
     """
-    fitted, box = letterbox(to_channels(image, channels), (imgsz, imgsz), pad_value=PAD_VALUE)
+    fitted, box = letterbox(to_channels(image, channels), input_hw(imgsz), pad_value=PAD_VALUE)
     return np.ascontiguousarray(fitted.transpose(2, 0, 1)), box
 
 
-def encode_sample(sample: Sample, imgsz: int, channels: int) -> dict[str, Any]:
+def fit_to_input(sample: Sample, imgsz: ImgSize, scaleup: bool = True) -> tuple[Sample, float]:
+    """The sample resized (bilinear, the letterbox's rounding) to fit the network input.
+
+    Returns the resized sample (polygons dropped: training and validation use the masks) and
+    the linear scale, so pixel-area thresholds can be kept in the file's pixels. Masks are
+    resized bilinearly and thresholded at 0.5; masks that vanish are dropped. A sample that
+    already has the fitted size is returned as it is.
+    """
+    box = letterbox_params(sample.image.shape[:2], input_hw(imgsz), scaleup=scaleup)
+    new_h, new_w = box.new_shape
+    if (new_h, new_w) == sample.image.shape[:2]:
+        return sample, 1.0
+    image = cv2.resize(sample.image, (new_w, new_h), interpolation=cv2.INTER_LINEAR)
+    masks = np.zeros((len(sample.masks), new_h, new_w), bool)
+    for i, m in enumerate(np.asarray(sample.masks)):
+        masks[i] = _resize_mask(m, new_w, new_h)
+    keep = masks.reshape(len(masks), -1).any(1) if len(masks) else np.zeros(0, bool)
+    fitted = dataclasses.replace(
+        sample,
+        image=image,
+        masks=masks[keep],
+        classes=np.asarray(sample.classes)[keep],
+        polygons=[],
+    )
+    return fitted, float(box.gain)
+
+
+def _resize_mask(mask: np.ndarray, w: int, h: int) -> np.ndarray:
+    return cv2.resize(mask.astype(np.uint8) * 255, (w, h), interpolation=cv2.INTER_LINEAR) > 127
+
+
+def encode_sample(sample: Sample, imgsz: ImgSize, channels: int) -> dict[str, Any]:
     """One sample as network input and targets at input resolution.
 
     Returns:
-        ``image`` (C, S, S) uint8, ``masks`` (N, S, S) uint8 0/1, ``boxes`` (N, 4) float32 xyxy
+        ``image`` (C, H, W) uint8, ``masks`` (N, H, W) uint8 0/1, ``boxes`` (N, 4) float32 xyxy
         (the tight box of each letterboxed mask), ``classes`` (N,) int64. Instances whose mask
         is empty after augmentation and letterboxing are dropped.
     """
     image, box = prepare_image(sample.image, imgsz, channels)
+    in_h, in_w = box.input_shape
     masks, boxes, classes = [], [], []
     new_h, new_w = box.new_shape
     for m, c in zip(np.asarray(sample.masks), np.asarray(sample.classes), strict=True):
-        small = (
-            cv2.resize(m.astype(np.uint8) * 255, (new_w, new_h), interpolation=cv2.INTER_LINEAR)
-            > 127
-        )
-        ys, xs = np.nonzero(small)
-        if len(xs) == 0:
+        small = m.astype(bool) if m.shape == (new_h, new_w) else _resize_mask(m, new_w, new_h)
+        small_u8 = small.astype(np.uint8)
+        x, y, w, h = cv2.boundingRect(small_u8)  # the tight box of the non-zero pixels
+        if w == 0:
             continue
-        full = np.zeros((imgsz, imgsz), np.uint8)
-        full[box.top : box.top + new_h, box.left : box.left + new_w] = small
+        full = np.zeros((in_h, in_w), np.uint8)
+        full[box.top : box.top + new_h, box.left : box.left + new_w] = small_u8
         masks.append(full)
-        boxes.append(
-            [
-                xs.min() + box.left,
-                ys.min() + box.top,
-                xs.max() + 1 + box.left,
-                ys.max() + 1 + box.top,
-            ]
-        )
+        boxes.append([x + box.left, y + box.top, x + w + box.left, y + h + box.top])
         classes.append(int(c))
     n = len(masks)
     return {
         "image": torch.from_numpy(image),
-        "masks": torch.from_numpy(np.stack(masks) if n else np.zeros((0, imgsz, imgsz), np.uint8)),
+        "masks": torch.from_numpy(np.stack(masks) if n else np.zeros((0, in_h, in_w), np.uint8)),
         "boxes": torch.tensor(boxes, dtype=torch.float32).reshape(n, 4),
         "classes": torch.tensor(classes, dtype=torch.int64),
         "index": int(sample.extra.get("index", -1)) if sample.extra else -1,
@@ -86,22 +122,26 @@ class TrainDataset(torch.utils.data.Dataset):
 
     Args:
         samples: a lazy sequence of Samples (``skysense.datasets.open_dataset``).
-        imgsz: network input side.
+        imgsz: network input (one side, or (height, width)).
         channels: network input channels.
-        augmenter: ``callable(sample, rng) -> sample`` (``build_augmenter``), or None.
+        augmenter: an ``Augmenter`` (``build_augmenter``), any ``callable(sample, rng)``, or
+            None.
         seed: the run's seed.
+        cache: keep the fitted (resized, un-augmented) samples in memory after first use.
     """
 
     def __init__(
         self,
         samples: Sequence[Sample],
-        imgsz: int,
+        imgsz: ImgSize,
         channels: int,
-        augmenter: Callable[[Sample, np.random.Generator], Sample] | None = None,
+        augmenter: Callable[..., Sample] | None = None,
         seed: int = 0,
+        cache: bool = False,
     ) -> None:
         self.samples, self.imgsz, self.channels = samples, imgsz, channels
         self.augmenter, self.seed, self.epoch = augmenter, seed, 0
+        self.cache: dict[int, _Packed] | None = {} if cache else None
 
     def set_epoch(self, epoch: int) -> None:
         """Use the augmentation draws of this epoch."""
@@ -110,13 +150,47 @@ class TrainDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.samples)
 
+    def _fitted(self, i: int) -> tuple[Sample, float]:
+        if self.cache is not None and i in self.cache:
+            return self.cache[i].unpack()
+        fitted, scale = fit_to_input(self.samples[i], self.imgsz)
+        if self.cache is not None:
+            self.cache[i] = _Packed.pack(fitted, scale)
+        return fitted, scale
+
     def __getitem__(self, i: int) -> dict[str, Any]:
-        sample = self.samples[i]
+        sample, scale = self._fitted(int(i))
         if self.augmenter is not None:
-            sample = self.augmenter(sample, np.random.default_rng((self.seed, self.epoch, int(i))))
+            rng = np.random.default_rng((self.seed, self.epoch, int(i)))
+            recipe = getattr(self.augmenter, "cfg", None)
+            if recipe is None:
+                sample = self.augmenter(sample, rng)
+            else:  # the recipe's min_area is in the file's pixels; the sample is now scaled
+                sample = self.augmenter(sample, rng, min_area=recipe.min_area * scale**2)
         item = encode_sample(sample, self.imgsz, self.channels)
         item["index"] = int(i)
         return item
+
+
+@dataclass(frozen=True)
+class _Packed:
+    """A fitted sample held in memory: the image and the bit-packed instance masks."""
+
+    image: np.ndarray
+    bits: np.ndarray
+    width: int
+    classes: np.ndarray
+    scale: float
+    extra: dict
+
+    @classmethod
+    def pack(cls, s: Sample, scale: float) -> _Packed:
+        bits = np.packbits(np.asarray(s.masks, bool), axis=-1)
+        return cls(s.image, bits, s.width, s.classes, scale, s.extra)
+
+    def unpack(self) -> tuple[Sample, float]:
+        masks = np.unpackbits(self.bits, axis=-1, count=self.width).astype(bool)
+        return Sample(self.image, masks, [], self.classes, extra=dict(self.extra)), self.scale
 
 
 def collate(items: list[dict[str, Any]]) -> dict[str, torch.Tensor]:
@@ -163,4 +237,13 @@ class Head(Sequence):
         return self.seq[i % self.n]
 
 
-__all__ = ["Head", "TrainDataset", "collate", "encode_sample", "prepare_image", "to_channels"]
+__all__ = [
+    "Head",
+    "ImgSize",
+    "TrainDataset",
+    "collate",
+    "encode_sample",
+    "fit_to_input",
+    "prepare_image",
+    "to_channels",
+]

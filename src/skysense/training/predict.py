@@ -11,9 +11,10 @@ import numpy as np
 import torch
 from torch import nn
 
+from skysense.formats.model import input_hw
 from skysense.inference.result import Segmentation
 from skysense.training.checkpoint import load_checkpoint, load_model
-from skysense.training.data import prepare_image
+from skysense.training.data import ImgSize, prepare_image
 from skysense.training.postprocess import non_max_suppression, to_segmentation
 
 
@@ -21,7 +22,7 @@ from skysense.training.postprocess import non_max_suppression, to_segmentation
 def segment_batch(
     model: nn.Module,
     images: Sequence[np.ndarray],
-    imgsz: int,
+    imgsz: ImgSize,
     conf: float = 0.25,
     iou: float = 0.7,
     max_det: int = 300,
@@ -32,7 +33,7 @@ def segment_batch(
     Args:
         model: a skysense segmenter (its ``cfg`` gives channels and classes).
         images: (H, W) or (H, W, 3) BGR uint8 images, any sizes.
-        imgsz: the square network input side (a multiple of 32).
+        imgsz: the network input: one side or (height, width), multiples of 32.
         conf, iou, max_det: decoding thresholds (Ultralytics' predict defaults).
         device: where the model is.
     """
@@ -53,7 +54,7 @@ class TorchSegmenter:
         conf: confidence threshold (strictly above).
         iou: NMS IoU threshold.
         max_det: at most this many instances per image.
-        imgsz: network input side; default the training imgsz stored in the checkpoint.
+        imgsz: network input (side or (h, w)); default the checkpoint's training size.
         device: ``"cpu"`` or a CUDA device.
 
     Example:
@@ -68,15 +69,13 @@ class TorchSegmenter:
         conf: float = 0.25,
         iou: float = 0.7,
         max_det: int = 300,
-        imgsz: int | None = None,
+        imgsz: ImgSize | None = None,
         device: str = "cpu",
     ) -> None:
         ckpt = load_checkpoint(checkpoint_path)
         self.model = load_model(checkpoint_path).to(device)
         self.device = torch.device(device)
-        self.imgsz = int(imgsz or ckpt.get("imgsz") or 640)
-        if self.imgsz % 32:
-            raise ValueError(f"imgsz must be a multiple of 32, got {self.imgsz}")
+        self.imgsz = input_hw(imgsz or ckpt.get("imgsz") or 640)  # ValueError if not /32
         self.names = dict(
             enumerate(ckpt.get("names") or [str(i) for i in range(self.model.cfg.nc)])
         )

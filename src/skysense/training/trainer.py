@@ -37,6 +37,7 @@ from skysense.training.ema import ModelEMA, unwrap
 from skysense.training.jitter import photometric_jitter
 from skysense.training.loss import LOSS_NAMES, SegmentationLoss
 from skysense.training.model import create_model
+from skysense.training.precision import autocast, to_float32, use_amp
 from skysense.training.rundata import TrainingData, open_training_data
 from skysense.training.runfiles import write_plots, write_results_csv
 from skysense.training.schedule import build_optimizer, build_scheduler
@@ -89,6 +90,7 @@ class _Session:
     sampler: DistributedSampler
     loader: DataLoader
     steps: int
+    amp: bool = False
     start_epoch: int = 0
     best_fitness: float = -1.0
     history: list[dict[str, float]] = field(default_factory=list)
@@ -203,7 +205,9 @@ def _build_session(
         from skysense.datasets import build_augmenter
 
         augmenter = build_augmenter(aug_cfg)
-    dataset = TrainDataset(td.train, cfg.imgsz, model_cfg.in_channels, augmenter, cfg.seed)
+    dataset = TrainDataset(
+        td.train, cfg.imgsz, model_cfg.in_channels, augmenter, cfg.seed, cache=cfg.cache
+    )
     sampler = DistributedSampler(
         dataset, num_replicas=info.world, rank=info.rank, shuffle=True, seed=cfg.seed
     )
@@ -234,6 +238,7 @@ def _build_session(
         sampler,
         loader,
         steps,
+        use_amp(cfg.amp, info.device),
     )
     if ckpt is not None:
         _restore(s, ckpt)
@@ -288,7 +293,9 @@ def _train_epoch(s: _Session, epoch: int, show_progress: bool) -> tuple[list[flo
                 images, cfg.jitter, seeded_generator(cfg.seed, epoch, i, info.rank)
             )
         targets = {k: batch[k].to(info.device) for k in ("boxes", "classes", "valid", "masks")}
-        loss, terms = s.criterion(s.net(images), targets)
+        with autocast(s.amp, info.device):
+            raw = s.net(images)
+        loss, terms = s.criterion(to_float32(raw) if s.amp else raw, targets)
         if dd.any_true(not bool(torch.isfinite(loss)), info):
             raise TrainingDiverged(
                 f"loss is {loss.item()} at epoch {epoch + 1}, step {i + 1} of {s.steps} "

@@ -11,48 +11,23 @@ for model selection; ``skysense eval`` scores at the original resolution.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
-import cv2
-import numpy as np
 import torch
 from torch import nn
 
 from skysense.datasets.sample import Sample
-from skysense.formats.model import letterbox_params
 from skysense.inference.result import Segmentation
 from skysense.metrics import SegmentationEvaluator
+from skysense.training.data import ImgSize, fit_to_input
 from skysense.training.predict import segment_batch
-
-
-def fit_sample(sample: Sample, imgsz: int) -> Sample:
-    """The sample resized as the letterbox would resize it for an (imgsz, imgsz) input, with
-    its masks (bilinear, > 0.5); samples that already fit are returned as they are."""
-    box = letterbox_params(sample.image.shape[:2], (imgsz, imgsz), scaleup=False)
-    new_h, new_w = box.new_shape
-    if (new_h, new_w) == sample.image.shape[:2]:
-        return sample
-    image = cv2.resize(sample.image, (new_w, new_h), interpolation=cv2.INTER_LINEAR)
-    masks = np.zeros((len(sample.masks), new_h, new_w), bool)
-    for i, m in enumerate(np.asarray(sample.masks)):
-        small = cv2.resize(m.astype(np.uint8) * 255, (new_w, new_h), interpolation=cv2.INTER_LINEAR)
-        masks[i] = small > 127
-    keep = masks.reshape(len(masks), -1).any(1) if len(masks) else np.zeros(0, bool)
-    return dataclasses.replace(
-        sample,
-        image=image,
-        masks=masks[keep],
-        classes=np.asarray(sample.classes)[keep],
-        polygons=[],
-    )
 
 
 def validate(
     model: nn.Module,
     samples: Sequence[Sample],
-    imgsz: int,
+    imgsz: ImgSize,
     names: dict[int, str],
     *,
     conf: float = 0.001,
@@ -67,7 +42,7 @@ def validate(
     Args:
         model: the (EMA) model; put in eval mode here and left so.
         samples: the validation split.
-        imgsz: network input side.
+        imgsz: network input (side or (h, w)).
         names: class id -> name.
         conf, iou, max_det: decoding thresholds (Ultralytics validates at conf 0.001).
         batch: images per forward pass.
@@ -83,7 +58,8 @@ def validate(
     kept: list[tuple[Sample, Segmentation]] = []
     for start in range(0, len(samples), batch):
         chunk = [
-            fit_sample(samples[i], imgsz) for i in range(start, min(start + batch, len(samples)))
+            fit_to_input(samples[i], imgsz, scaleup=False)[0]
+            for i in range(start, min(start + batch, len(samples)))
         ]
         preds = segment_batch(model, [s.image for s in chunk], imgsz, conf, iou, max_det, device)
         for s, p in zip(chunk, preds, strict=True):
