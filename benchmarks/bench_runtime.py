@@ -60,11 +60,15 @@ def measure(model: str, runs: int, warmup: int, threads: int, image: str | None 
     for _ in range(warmup):
         seg._session.run(names, feed)
         seg(img)
+    # the two are timed in separate loops: interleaved, the thread pools that the mask
+    # post-processing wakes (OpenCV's) were still spinning at the next session.run and made
+    # a model with detections look up to 2x slower than it is
     infer, total, n_det = [], [], 0
     for _ in range(runs):
         t0 = time.perf_counter()
         seg._session.run(names, feed)
         infer.append((time.perf_counter() - t0) * 1e3)
+    for _ in range(runs):
         t0 = time.perf_counter()
         out = seg(img)
         total.append((time.perf_counter() - t0) * 1e3)

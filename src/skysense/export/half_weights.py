@@ -19,11 +19,13 @@ import numpy as np
 
 #: Initializers with fewer elements stay float32 (biases and scalars: no size to win).
 MIN_ELEMENTS = 64
-#: Relative part of the parity bound for a model with float16-stored weights. Measured on the
-#: trained n model: boxes move by 7e-4, prototypes by 9e-4 and mask coefficients by 3.7e-3 of
-#: their largest value; the union masks of 40 held-out images agree with the float32 export's
-#: to IoU 0.9995, at the same speed. Real export bugs are off by whole units.
-HALF_RTOL = 6e-3
+#: Relative part of the parity bound for a model with float16-stored weights. Measured on two
+#: trained n models: boxes move by up to 7e-4, mask coefficients by up to 3.7e-3 and prototypes
+#: by 9e-4 (320 px model) and 5.9e-3 (384x288 model, the shipped one) of their largest value;
+#: the union masks of 40 held-out images agree with the float32 export's to IoU 0.9995 and
+#: 0.999, at the same speed. 1e-2 leaves room for other trainings; real export bugs are off
+#: by whole units.
+HALF_RTOL = 1e-2
 
 
 def store_weights_fp16(proto: Any, min_elements: int = MIN_ELEMENTS) -> Any:

@@ -16,7 +16,9 @@ the same instances here as in ``YOLO(...).predict(retina_masks=True)``:
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -118,6 +120,29 @@ def decode_end2end(rows: np.ndarray, conf: float, max_det: int,
     return Detections(r[:, :4].copy(), r[:, 4].copy(), r[:, 5].astype(np.int64), r[:, 6:].copy())
 
 
+@lru_cache(maxsize=1)
+def _blas_controller() -> object | None:
+    try:
+        from threadpoolctl import ThreadpoolController  # comes with scikit-learn
+    except ImportError:  # pragma: no cover
+        return None
+    return ThreadpoolController()
+
+
+def one_blas_thread() -> AbstractContextManager:
+    """BLAS limited to one thread for the mask product (about 0.5 ms to enter).
+
+    Why: a multi-threaded OpenBLAS leaves its worker threads spinning after the product, and
+    on a 2-core machine they took the cores from the next frame's onnxruntime run: with one
+    detection per frame, 640x640 frames took 96 ms instead of 41 ms. One thread computes the
+    (N, 32) x (32, 25600) product in well under a millisecond per mask.
+    """
+    controller = _blas_controller()
+    if controller is None:  # pragma: no cover
+        return nullcontext()
+    return controller.limit(limits=1, user_api="blas")
+
+
 def _upsample_factor(box: Letterbox) -> int:
     """Smallest of 1, 2, 4 that puts the letterbox padding on whole proto pixels.
 
@@ -171,7 +196,8 @@ def assemble_masks(protos: np.ndarray, coeffs: np.ndarray, boxes_img: np.ndarray
     if n == 0:
         return out
     nm, mh, mw = protos.shape
-    logits = (coeffs.astype(np.float32) @ protos.reshape(nm, -1).astype(np.float32))
+    with one_blas_thread():
+        logits = (coeffs.astype(np.float32) @ protos.reshape(nm, -1).astype(np.float32))
     logits = logits.reshape(n, mh, mw).transpose(1, 2, 0)  # (mh, mw, N) for cv2
     f = _upsample_factor(box)
     # Content region at f x proto resolution, by the letterbox rule applied at that resolution.
