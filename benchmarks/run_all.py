@@ -119,12 +119,13 @@ TRAIN_ROWS = (
 NOTES = [
     "Epochs are what fits the 15 minutes: ours are planned from a calibration run, "
     "Ultralytics re-plans with its `time` argument. Train img/s is training steps only. "
-    "The n row uses `configs/train/cpu_small.yaml`: a 384×288 input, samples resized before "
-    "augmentation and cached, bfloat16 autocast (this Xeon has AMX). It was run with "
+    "Our rows use `configs/train/cpu_small.yaml`: a 384×288 input, samples resized before "
+    "augmentation and cached, bfloat16 autocast (this Xeon has AMX; it makes the s model's "
+    "dense ResNet-18 convolutions 2.1× faster, 4.7 → 10.0 img/s). The n run was made with "
     "`--out /tmp/exp/e2 --imgsz 288,384` just before that size became the recipe's, and "
-    "copied here. The s row is from the earlier recipe (320×320, float32, no cache); at "
-    "about 4 epochs in 15 minutes it needs a GPU to compete whatever the recipe. Ultralytics "
-    "trains at 320×320 with its own recipe (its AMP is CUDA-only).",
+    "copied here. With the earlier recipe (320×320, float32, no cache) the s model got 4 "
+    "epochs and 0.330 / 0.173. Ultralytics trains at 320×320 with its own recipe (its AMP "
+    "is CUDA-only).",
     "",
     "Input sizes and batch for the n model, same 15 minutes, same data (`bench_train.py "
     "--imgsz ...`; mask mAP50 / mAP50-95 on the 300 held-out images): 320×320, 13 epochs: "

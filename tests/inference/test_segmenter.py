@@ -237,3 +237,20 @@ def test_bad_images_raise(tmp_path, raw_model) -> None:
         seg(np.zeros((8, 8, 2), np.uint8))
     with pytest.raises(DataError, match="empty"):
         seg(np.zeros((0, 8, 3), np.uint8))
+
+
+def test_mask_product_runs_on_one_blas_thread_and_restores_it() -> None:
+    """Multi-threaded OpenBLAS workers left spinning after the mask product took the cores
+    from the next frame's inference (96 vs 46 ms per frame); the product runs on one thread,
+    and the process's own setting is back afterwards."""
+    from threadpoolctl import threadpool_info
+
+    from skysense.inference.decode import one_blas_thread
+
+    def blas_threads() -> list[int]:
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    before = blas_threads()
+    with one_blas_thread():
+        assert blas_threads() and set(blas_threads()) == {1}
+    assert blas_threads() == before

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from skysense.core.errors import ShapeError
 from skysense.inference.result import Segmentation
 from skysense.metrics import SegmentationEvaluator, SizeBreakdown, format_sizes, masks_to_boxes
 
@@ -68,6 +69,7 @@ def test_missing_only_small_clouds_shows_in_small_alone() -> None:
 
 def test_predictions_at_another_size_are_refused() -> None:
     gt = _GT(_squares((64, 64), [(5, 5, 10)]))
-    bad = Segmentation(np.zeros((1, 4)), np.array([0.5]), np.array([0]), np.zeros((1, 32, 32), bool))
-    with pytest.raises(Exception, match="pred.masks"):
+    small = np.zeros((1, 32, 32), bool)
+    bad = Segmentation(np.zeros((1, 4)), np.array([0.5]), np.array([0]), small)
+    with pytest.raises(ShapeError, match=r"pred\.masks"):
         SizeBreakdown().process(gt, bad)

@@ -134,7 +134,7 @@ def one_blas_thread() -> AbstractContextManager:
 
     Why: a multi-threaded OpenBLAS leaves its worker threads spinning after the product, and
     on a 2-core machine they took the cores from the next frame's onnxruntime run: with one
-    detection per frame, 640x640 frames took 96 ms instead of 41 ms. One thread computes the
+    detection per frame, 640x640 frames took 96 ms instead of 46 ms. One thread computes the
     (N, 32) x (32, 25600) product in well under a millisecond per mask.
     """
     controller = _blas_controller()
