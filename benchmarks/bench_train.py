@@ -26,6 +26,8 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+#: score an instance needs to count in the pixel metrics (``skysense eval``'s default)
+PIXEL_CONF = 0.25
 KEYS = (
     "precision",
     "recall",
@@ -51,26 +53,6 @@ def _dataset(args: argparse.Namespace) -> Path:
     print(f"rendering {n} images ({args.size}) into {data} ...", file=sys.stderr)
     render_dataset(data, n, size=(w, h), seed=args.seed, val_frac=args.n_val / n)
     return data
-
-
-def _evaluate(segmenter, samples, names, max_det: int, by_size: bool = False) -> dict:
-    from skysense.metrics import SegmentationEvaluator, SizeBreakdown
-
-    ev = SegmentationEvaluator(names, max_det=max_det)
-    sizes = SizeBreakdown(max_det) if by_size else None
-    spent = 0.0
-    for s in samples:
-        t0 = time.perf_counter()
-        pred = segmenter(s.image)
-        spent += time.perf_counter() - t0
-        ev.process(s, pred)
-        if sizes is not None:
-            sizes.process(s, pred)
-    out = ev.evaluate()
-    out["ms_per_image"] = spent * 1000 / max(len(samples), 1)
-    if sizes is not None:
-        out["by_size"] = sizes.evaluate()
-    return out
 
 
 def main() -> None:
@@ -102,6 +84,7 @@ def main() -> None:
 
     import torch
 
+    from skysense.commands.eval import evaluate_dataset
     from skysense.datasets import open_dataset
     from skysense.inference.classical import ClassicalSegmenter
     from skysense.metrics import format_sizes
@@ -182,14 +165,18 @@ def main() -> None:
     val = open_dataset(data, "val")
     val = [val[i] for i in range(min(args.n_val, len(val)))]
     names = dict(enumerate(td.names))
-    net = _evaluate(
+    net = evaluate_dataset(
         TorchSegmenter(run / "last.pt", conf=0.001, max_det=args.max_det),
         val,
         names,
+        PIXEL_CONF,
         args.max_det,
+        show_progress=False,
         by_size=True,
     )
-    classical = _evaluate(ClassicalSegmenter(), val, names, args.max_det)
+    classical = evaluate_dataset(
+        ClassicalSegmenter(), val, names, PIXEL_CONF, args.max_det, show_progress=False
+    )
     params = count_parameters(load_model(run / "last.pt"))
     report = {
         "data": str(data),

@@ -16,7 +16,7 @@ the same instances here as in ``YOLO(...).predict(retina_masks=True)``:
 
 from __future__ import annotations
 
-from contextlib import AbstractContextManager, nullcontext
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -121,12 +121,10 @@ def decode_end2end(rows: np.ndarray, conf: float, max_det: int,
 
 
 @lru_cache(maxsize=1)
-def _blas_controller() -> object | None:
-    try:
-        from threadpoolctl import ThreadpoolController  # comes with scikit-learn
-    except ImportError:  # pragma: no cover
-        return None
-    return ThreadpoolController()
+def _blas_controller() -> object:
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()  # finds the loaded BLAS libraries once
 
 
 def one_blas_thread() -> AbstractContextManager:
@@ -137,10 +135,7 @@ def one_blas_thread() -> AbstractContextManager:
     detection per frame, 640x640 frames took 96 ms instead of 46 ms. One thread computes the
     (N, 32) x (32, 25600) product in well under a millisecond per mask.
     """
-    controller = _blas_controller()
-    if controller is None:  # pragma: no cover
-        return nullcontext()
-    return controller.limit(limits=1, user_api="blas")
+    return _blas_controller().limit(limits=1, user_api="blas")
 
 
 def _upsample_factor(box: Letterbox) -> int:

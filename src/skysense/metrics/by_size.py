@@ -64,8 +64,7 @@ class SizeBreakdown:
         self._images.append({"id": image_id, "height": int(h), "width": int(w)})
         gt_cls = np.asarray(gt.classes, int).reshape(-1)
         for m, c, rle, box in zip(
-            gt_masks, gt_cls, encode_masks(gt_masks.reshape(-1, h, w)), masks_to_boxes(gt_masks),
-            strict=True,
+            gt_masks, gt_cls, encode_masks(gt_masks), masks_to_boxes(gt_masks), strict=True
         ):
             self._anns.append({
                 "id": len(self._anns) + 1, "image_id": image_id, "category_id": int(c),
@@ -123,16 +122,20 @@ class SizeBreakdown:
         return out
 
 
+#: how the table names each range
+RANGE_LABELS = {
+    "all": "all",
+    "small": "small (< 32² px)",
+    "medium": "medium (32²–96²)",
+    "large": "large (> 96² px)",
+}
+
+
 def format_sizes(sizes: dict[str, dict[str, float]]) -> str:
     """The by-size table ``skysense eval --by-size`` prints."""
     lines = [f"{'mask AP by size (COCO)':30s} {'inst':>6s} {'mAP50':>8s} {'50-95':>8s}"]
     for name, row in sizes.items():
-        lo, hi = AREA_RANGES[name]
-        span = "" if name == "all" else (
-            f" (< {int(hi**0.5)}² px)" if lo == 0 else
-            f" (> {int(lo**0.5)}² px)" if hi >= 1e10 else f" ({int(lo**0.5)}²–{int(hi**0.5)}²)"
-        )
-        lines.append(f"{(name + span):30s} {row['instances']:6d} {row['mAP50']:8.3f} "
+        lines.append(f"{RANGE_LABELS[name]:30s} {row['instances']:6d} {row['mAP50']:8.3f} "
                      f"{row['mAP50_95']:8.3f}")
     return "\n".join(lines)
 

@@ -16,17 +16,14 @@ from skysense.core.errors import DataError
 Progress = Callable[[Iterable[Any], int, str], Iterable[Any]]
 
 
-def limit_blas_threads() -> object | None:
-    """Limit BLAS to one thread in this process; returns the limiter (None if unavailable).
+def limit_blas_threads() -> object:
+    """Limit BLAS to one thread in this process; returns the limiter.
 
     The renderer's matrix products are tiny ((N, 3) x (3, K)); a multi-threaded OpenBLAS
-    spends most of their time spinning, up to 8x slower on a busy machine. threadpoolctl
-    comes with scikit-learn, a runtime dependency.
+    spends most of their time spinning, up to 8x slower on a busy machine.
     """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - scikit-learn always brings it
-        return None
+    from threadpoolctl import threadpool_limits
+
     return threadpool_limits(limits=1, user_api="blas")
 
 
@@ -72,8 +69,7 @@ def parallel_map(
             it: Iterable[Any] = map(fn, items)
             yield from (progress(it, len(items), desc) if progress else it)
         finally:
-            if limiter is not None:
-                limiter.restore_original_limits()
+            limiter.restore_original_limits()
         return
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(

@@ -97,7 +97,7 @@ def encode_sample(sample: Sample, imgsz: ImgSize, channels: int) -> dict[str, An
     masks, boxes, classes = [], [], []
     new_h, new_w = box.new_shape
     for m, c in zip(np.asarray(sample.masks), np.asarray(sample.classes), strict=True):
-        small = m.astype(bool) if m.shape == (new_h, new_w) else _resize_mask(m, new_w, new_h)
+        small = m if m.shape == (new_h, new_w) else _resize_mask(m, new_w, new_h)
         small_u8 = small.astype(np.uint8)
         x, y, w, h = cv2.boundingRect(small_u8)  # the tight box of the non-zero pixels
         if w == 0:
@@ -178,7 +178,6 @@ class _Packed:
 
     image: np.ndarray
     bits: np.ndarray
-    width: int
     classes: np.ndarray
     scale: float
     extra: dict
@@ -186,10 +185,10 @@ class _Packed:
     @classmethod
     def pack(cls, s: Sample, scale: float) -> _Packed:
         bits = np.packbits(np.asarray(s.masks, bool), axis=-1)
-        return cls(s.image, bits, s.width, s.classes, scale, s.extra)
+        return cls(s.image, bits, s.classes, scale, s.extra)
 
     def unpack(self) -> tuple[Sample, float]:
-        masks = np.unpackbits(self.bits, axis=-1, count=self.width).astype(bool)
+        masks = np.unpackbits(self.bits, axis=-1, count=self.image.shape[1]).astype(bool)
         return Sample(self.image, masks, [], self.classes, extra=dict(self.extra)), self.scale
 
 
