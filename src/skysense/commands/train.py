@@ -29,9 +29,19 @@ import click
     default=None,
     help="Run folder (overrides the recipe's).",
 )
+@click.option(
+    "--model",
+    default=None,
+    help="Model name (configs/model/NAME.yaml: n, s, lite0) or yaml; overrides the recipe's.",
+)
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last.pt, exactly.")
 def train(
-    config_path: str, data: str | None, epochs: int | None, out: str | None, resume: bool
+    config_path: str,
+    data: str | None,
+    epochs: int | None,
+    out: str | None,
+    model: str | None,
+    resume: bool,
 ) -> None:
     """Train a segmenter and write last.pt, best.pt, results.csv and plots/ in the run folder.
 
@@ -40,6 +50,7 @@ def train(
       skysense sim dataset --out synth --n 200 --size 640x480 --seed 1
       skysense train --config configs/train/cpu_small.yaml --data synth --out runs/synth
       skysense train --config configs/train/cpu_small.yaml --data synth --out runs/synth --resume
+      skysense train --model lite0 --data synth --out runs/lite0     # ImageNet encoder
       torchrun --nproc_per_node 2 -m skysense.cli train --config configs/train/ci.yaml --data synth
 
     \b
@@ -50,7 +61,7 @@ def train(
     from skysense.training.config import load_train_config
     from skysense.training.trainer import train as run_training
 
-    cfg = load_train_config(config_path)
+    cfg = load_train_config(config_path, overrides={"model": model} if model else None)
     result = run_training(cfg, data=data, out=out, epochs=epochs, resume=resume)
     if result.history:
         last = result.history[-1]

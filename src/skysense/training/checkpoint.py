@@ -95,7 +95,7 @@ def load_model(path: str | Path, use_ema: bool = True) -> nn.Module:
         output0, output1 = model(torch.zeros(1, model.cfg.in_channels, 320, 320))
     """
     ckpt = load_checkpoint(path)
-    model = create_model(checkpoint_model_config(ckpt, path))
+    model = create_model(checkpoint_model_config(ckpt, path), init_weights=False)
     weights = ckpt.get("ema") if use_ema and ckpt.get("ema") is not None else ckpt.get("model")
     try:
         model.load_state_dict(weights)

@@ -32,6 +32,10 @@ class ModelConfig:
         num_masks: mask coefficients / prototypes per anchor (32 as YOLOv8).
         nc: number of classes (filled from the dataset).
         in_channels: 1 (grayscale) or 3 (RGB), filled from the dataset.
+        pretrained: initial encoder weights, a name of ``skysense.training.pretrained.SOURCES``
+            (e.g. ``efficientnet-lite0``, from its PyPI package), or empty for random
+            initialisation. The network then normalises its [0, 1] input as those weights
+            expect, inside the graph, so the ONNX contract stays the same.
     """
 
     arch: str = "yoloseg"
@@ -42,6 +46,7 @@ class ModelConfig:
     num_masks: int = 32
     nc: int = 1
     in_channels: int = 3
+    pretrained: str = ""
 
     def __post_init__(self) -> None:
         if self.in_channels not in (1, 3):
@@ -105,6 +110,8 @@ class TrainConfig:
         max_val_images: use only the first N validation images (0 = all).
         time_budget_min: stop after the epoch in which this many minutes passed (0 = off).
         plot_samples: validation images drawn with their predicted contours each run.
+        save_epochs: also keep each epoch's weights (EMA, no optimizer) as
+            ``epochs/epochNNN.pt``, so accuracy can be scored against training time later.
         loss: gains of the loss terms.
     """
 
@@ -138,6 +145,7 @@ class TrainConfig:
     max_val_images: int = 0
     time_budget_min: float = 0.0
     plot_samples: int = 4
+    save_epochs: bool = False
     loss: LossConfig = field(default_factory=LossConfig)
 
     @property

@@ -26,10 +26,28 @@ def _build_encoder(name: str, in_channels: int) -> nn.Module:
     import segmentation_models_pytorch as smp
 
     try:
-        # weights=None: random initialisation; nothing is ever downloaded.
+        # weights=None: smp never downloads; pretrained weights come from skysense.training
+        # .pretrained (registry packages) when the config asks for them.
         return smp.encoders.get_encoder(name, in_channels=in_channels, depth=5, weights=None)
     except KeyError as exc:
         raise ConfigError(f"unknown encoder '{name}': {exc}") from exc
+
+
+def _input_norm(cfg: ModelConfig) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """(mean, std) as (1, C, 1, 1) tensors for a pretrained encoder, None for random init."""
+    if not cfg.pretrained:
+        return None
+    from skysense.training.pretrained import source
+
+    src = source(cfg.pretrained)
+    if cfg.encoder != src.encoder:
+        raise ConfigError(
+            f"pretrained weights '{cfg.pretrained}' fit encoder {src.encoder}, not {cfg.encoder}"
+        )
+    mean, std = torch.tensor(src.mean), torch.tensor(src.std)
+    if cfg.in_channels == 1:  # the RGB filters summed: a gray value stands for R = G = B
+        mean, std = mean.mean(0, keepdim=True), std.mean(0, keepdim=True)
+    return mean.view(1, -1, 1, 1), std.view(1, -1, 1, 1)
 
 
 class YoloSegModel(nn.Module):
@@ -37,13 +55,23 @@ class YoloSegModel(nn.Module):
 
     Args:
         cfg: the model configuration (``nc`` and ``in_channels`` included).
+        init_weights: load ``cfg.pretrained``'s weights into the encoder (a new model); False
+            when a checkpoint's weights follow (``load_model``), so its package is not needed.
     """
 
-    def __init__(self, cfg: ModelConfig) -> None:
+    def __init__(self, cfg: ModelConfig, init_weights: bool = True) -> None:
         super().__init__()
         self.cfg = cfg
         self.export = False
         self.encoder = _build_encoder(cfg.encoder, cfg.in_channels)
+        norm = _input_norm(cfg)
+        # not persistent: derived from the config, so checkpoints keep the same keys
+        self.register_buffer("in_mean", None if norm is None else norm[0], persistent=False)
+        self.register_buffer("in_std", None if norm is None else norm[1], persistent=False)
+        if cfg.pretrained and init_weights:
+            from skysense.training.pretrained import load_into_encoder
+
+            load_into_encoder(self.encoder, cfg.pretrained, cfg.in_channels)
         enc_ch = tuple(self.encoder.out_channels[3:6])
         self.neck = PANNeck(enc_ch, cfg.neck_channels)
         self.head = SegmentHead(
@@ -66,6 +94,8 @@ class YoloSegModel(nn.Module):
         """Raw head dict, or (output0, output1) when ``self.export`` is set."""
         if not torch.jit.is_tracing() and not torch.compiler.is_compiling():
             self.check_input(x)
+        if self.in_mean is not None:
+            x = (x - self.in_mean) / self.in_std
         feats = self.encoder(x)[3:6]
         raw = self.head(self.neck(list(feats)))
         if self.export:
@@ -81,8 +111,8 @@ class YoloSegModel(nn.Module):
 MODELS: dict[str, type[nn.Module]] = {"yoloseg": YoloSegModel}
 
 
-def create_model(cfg: ModelConfig) -> nn.Module:
-    """Build the network named by ``cfg.arch`` (randomly initialised).
+def create_model(cfg: ModelConfig, init_weights: bool = True) -> nn.Module:
+    """Build the network named by ``cfg.arch``: random init, or ``cfg.pretrained``'s encoder.
 
     Raises:
         ConfigError: an unknown arch, listing the known ones.
@@ -90,7 +120,7 @@ def create_model(cfg: ModelConfig) -> nn.Module:
     cls = MODELS.get(cfg.arch)
     if cls is None:
         raise ConfigError(f"unknown model arch '{cfg.arch}' (known: {', '.join(sorted(MODELS))})")
-    return cls(cfg)
+    return cls(cfg, init_weights=init_weights)
 
 
 def count_parameters(model: nn.Module) -> int:

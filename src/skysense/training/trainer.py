@@ -95,6 +95,8 @@ class _Session:
     best_fitness: float = -1.0
     history: list[dict[str, float]] = field(default_factory=list)
     metrics: dict[str, Any] = field(default_factory=dict)
+    #: where the initial weights came from ({"source": "random"} or the package's provenance)
+    init_weights: dict[str, Any] = field(default_factory=lambda: {"source": "random"})
 
 
 def fitness(metrics: dict[str, Any]) -> float:
@@ -240,6 +242,10 @@ def _build_session(
         steps,
         use_amp(cfg.amp, info.device),
     )
+    if model_cfg.pretrained:
+        from skysense.training.pretrained import provenance
+
+        s.init_weights = provenance(model_cfg.pretrained)
     if ckpt is not None:
         _restore(s, ckpt)
     if info.distributed:
@@ -258,6 +264,7 @@ def _restore(s: _Session, ckpt: dict[str, Any]) -> None:
     s.start_epoch = int(ckpt["epoch"])
     s.best_fitness = float(ckpt.get("best_fitness", -1.0))
     s.history = list(ckpt.get("history", []))
+    s.init_weights = dict(ckpt.get("init_weights", s.init_weights))
     s.metrics = dict(ckpt.get("metrics", {}))
     torch.set_rng_state(ckpt["rng"]["torch"])
 
@@ -355,6 +362,7 @@ def _end_epoch(
     s.best_fitness = max(fit, s.best_fitness)
     state = {
         "model_config": model_config_dict(s.model_cfg),
+        "init_weights": s.init_weights,
         "train_config": to_plain(cfg),
         "names": list(s.data.names),
         "imgsz": cfg.imgsz,
@@ -372,6 +380,9 @@ def _end_epoch(
         "curves": {k: torch.as_tensor(v) for k, v in ev.curves("mask").items()},
     }
     save_checkpoint(s.run / "last.pt", state)
+    if cfg.save_epochs:
+        light = {k: v for k, v in state.items() if k not in ("model", "optimizer", "scheduler")}
+        save_checkpoint(s.run / "epochs" / f"epoch{epoch + 1:03d}.pt", light)
     if is_best:
         save_checkpoint(s.run / "best.pt", state)
     write_results_csv(s.run / "results.csv", s.history)
