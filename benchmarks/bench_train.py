@@ -11,7 +11,13 @@ writes ``bench.json`` and ``bench.md`` into ``--out``.
 Not a test: figures depend on the machine and on what else runs on it.
 
     .venv/bin/python benchmarks/bench_train.py [--minutes 15] [--out bench-out/train]
-        [--data DIR] [--imgsz 320 | --imgsz 288,384] [--threads 0]
+        [--data DIR] [--imgsz 320 | --imgsz 288,384] [--threads 0] [--model lite0]
+        [--val-data DIR[,DIR...]] [--curve 5,15,30,60]
+
+``--val-data`` scores the model on other datasets' val splits too (a held-out style);
+``--curve`` keeps every epoch's weights and scores, for each mark, the last epoch that ended
+before it: mask mAP50 against CPU minutes within one run whose schedule is planned for the
+whole budget (a lower bound for a run planned for the shorter one).
 """
 
 from __future__ import annotations
@@ -55,6 +61,62 @@ def _dataset(args: argparse.Namespace) -> Path:
     return data
 
 
+def _score(weights: Path, data: str | Path, names: dict, n_val: int, max_det: int) -> dict:
+    """Mask and pixel figures of a checkpoint on a dataset's val split (skysense eval's code)."""
+    from skysense.commands.eval import evaluate_dataset
+    from skysense.datasets import open_dataset
+    from skysense.training.predict import TorchSegmenter
+
+    val = open_dataset(data, "val")
+    val = [val[i] for i in range(min(n_val, len(val)))]
+    seg = TorchSegmenter(weights, conf=0.001, max_det=max_det)
+    res = evaluate_dataset(seg, val, names, PIXEL_CONF, max_det, show_progress=False, by_size=True)
+    return {k: res[k] for k in (*KEYS, "box_mAP50")} | {"by_size": res["by_size"]}
+
+
+def _curve(
+    run: Path, history: list[dict], args: argparse.Namespace, data: Path, names: dict
+) -> list[dict]:
+    """Score the last epoch ended before each minute mark (and the final one) on the val split."""
+    marks = sorted(float(m) for m in args.curve.split(","))
+    ends = [sum(r["time_s"] for r in history[: i + 1]) / 60 for i in range(len(history))]
+    rows = []
+    for mark in marks:
+        done = [i for i, t in enumerate(ends) if t <= mark + 1e-9]
+        if not done:
+            continue
+        i = done[-1]
+        if rows and rows[-1]["epoch"] == i + 1:
+            continue
+        res = _score(run / "epochs" / f"epoch{i + 1:03d}.pt", data, names, args.n_val, args.max_det)
+        rows.append({"mark_min": mark, "minutes": ends[i], "epoch": i + 1, **res})
+        print(f"curve: {ends[i]:.1f} min (epoch {i + 1}) mask mAP50 {res['mAP50']:.3f}",
+              file=sys.stderr)
+    return rows
+
+
+def _extra_lines(extra: dict) -> list[str]:
+    if not extra:
+        return []
+    lines = ["", "| other val set | mask mAP50 | mask mAP50-95 | precision | recall | pixel IoU |",
+             "|---|---|---|---|---|---|"]
+    for name, r in extra.items():
+        lines.append(f"| {name} | {r['mAP50']:.3f} | {r['mAP50_95']:.3f} | {r['precision']:.3f} "
+                     f"| {r['recall']:.3f} | {r['pixel_iou']:.3f} |")
+    return [*lines, ""]
+
+
+def _curve_lines(curve: list[dict]) -> list[str]:
+    if not curve:
+        return []
+    lines = ["", "| CPU minutes | epoch | mask mAP50 | mask mAP50-95 | pixel IoU |",
+             "|---|---|---|---|---|"]
+    for r in curve:
+        lines.append(f"| {r['minutes']:.1f} | {r['epoch']} | {r['mAP50']:.3f} | "
+                     f"{r['mAP50_95']:.3f} | {r['pixel_iou']:.3f} |")
+    return [*lines, ""]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=15.0, help="training wall-clock budget")
@@ -80,6 +142,8 @@ def main() -> None:
     ap.add_argument("--calib-steps", type=int, default=4)
     ap.add_argument("--val-during", type=int, default=30, help="val images scored each epoch")
     ap.add_argument("--max-det", type=int, default=100)
+    ap.add_argument("--val-data", default="", help="more datasets to score on (comma-separated)")
+    ap.add_argument("--curve", default="", help="minute marks for the accuracy-time curve")
     args = ap.parse_args()
 
     import torch
@@ -153,7 +217,13 @@ def main() -> None:
     run = out / "run"
     shutil.rmtree(run, ignore_errors=True)
     cfg = load_train_config(
-        args.config, overrides={**over, "epochs": epochs, "time_budget_min": args.minutes}
+        args.config,
+        overrides={
+            **over,
+            "epochs": epochs,
+            "time_budget_min": args.minutes,
+            "save_epochs": bool(args.curve),
+        },
     )
     t0 = time.monotonic()
     result = train(cfg, data=data, out=run)
@@ -177,6 +247,10 @@ def main() -> None:
     classical = evaluate_dataset(
         ClassicalSegmenter(), val, names, PIXEL_CONF, args.max_det, show_progress=False
     )
+    extra = {}
+    for other in filter(None, args.val_data.split(",")):
+        extra[other] = _score(run / "last.pt", other, names, args.n_val, args.max_det)
+    curve = _curve(run, result.history, args, data, names) if args.curve else []
     params = count_parameters(load_model(run / "last.pt"))
     report = {
         "data": str(data),
@@ -198,6 +272,8 @@ def main() -> None:
         "model_by_size": net["by_size"],
         "classical": {k: classical[k] for k in KEYS},
         "bar_mAP50": 0.6,
+        "other_val": extra,
+        "curve": curve,
     }
     peak_gb = report["peak_rss_mb"] / 1024
     lines = [
@@ -219,6 +295,8 @@ def main() -> None:
         "",
         format_sizes(net["by_size"]),
         "",
+        *_extra_lines(extra),
+        *_curve_lines(curve),
         f"bar: mask mAP50 >= 0.6 -> {'met' if net['mAP50'] >= 0.6 else 'NOT met'}; "
         f"peak memory < 6 GB -> {'met' if peak_gb < 6 else 'NOT met'}",
     ]
