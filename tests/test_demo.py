@@ -107,3 +107,21 @@ def test_demo_refuses_a_missing_model(tmp_path: Path, capsys: pytest.CaptureFixt
     assert main(["demo", "--out", str(tmp_path / "d"), "--model", str(missing)]) == 1
     err = capsys.readouterr().err
     assert str(missing) in err and len(err.strip().splitlines()) == 1
+
+
+def test_demo_conf_reaches_the_segmenter(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A threshold above every score segments nothing; without --conf the shipped model runs at
+    its own threshold (0.25 while the file carries none) and finds the clouds of frame 0."""
+    from skysense.formats.run import read_iterations_csv
+    from skysense.inference import Segmenter
+
+    args = ["demo", "--out", str(tmp_path), "--size", "320x240", "--max-frames", "2"]
+    px = {}
+    for name, extra in (("strict", ["--conf", "0.99"]), ("own", [])):
+        assert main([*args, *extra]) == 0
+        px[name] = read_iterations_csv(tmp_path / "run-250kt" / "iterations.csv")[0]
+        px[name] = (px[name]["segmented_px"], capsys.readouterr().out)
+    assert px["strict"][0] == 0 and "conf 0.99 (given)" in px["strict"][1]
+    own = Segmenter(SHIPPED_MODEL)
+    assert px["own"][0] > 0 and own.conf_note in px["own"][1]
+    assert main([*args, "--conf", "1.5"]) == 2

@@ -71,6 +71,9 @@ def test_export_writes_ultralytics_layout_and_passes_parity(checkpoint, tmp_path
     assert ast.literal_eval(props["args"])["dynamic"] is True
     assert '"mAP50(M)"' in props["skysense_metrics"] or "mAP50" in props["skysense_metrics"]
     assert "tu-mobilenetv4" in props["skysense_model_config"]
+    # The fixture's metrics have no max-F1 conf: none is written, the runtime falls back to 0.25.
+    assert "conf" not in props and "conf: none written" in text
+    assert (Segmenter(out).conf, Segmenter(out).conf_source) == (0.25, "default")
     # The runtime reads it through the same path as an Ultralytics file, at two input sizes.
     for size in (IMGSZ, IMGSZ + 32):
         seg = Segmenter(out, conf=0.001, imgsz=size)
@@ -161,3 +164,66 @@ def test_half_weights_halve_the_file_and_keep_the_outputs(checkpoint, tmp_path) 
         assert g.dtype == np.float32
         dev = np.abs(g - w) / np.abs(w).max()
         assert 0 < np.median(dev) < 1e-3 and dev.max() < 0.03
+
+
+def _with_metrics(checkpoint, tmp_path, metrics):
+    ckpt = torch.load(checkpoint, weights_only=False)
+    ckpt["metrics"] = metrics
+    path = tmp_path / "calibrated.pt"
+    save_checkpoint(path, ckpt)
+    return path
+
+
+#: What the trainer stores after a validation (skysense.metrics' keys): the mask and the box
+#: max-F1 confidences differ, so a test can tell which one the export took.
+VAL_METRICS = {"precision": 0.8, "recall": 0.4, "f1": 0.53, "mAP50": 0.43,
+               "conf_at_max_f1": 0.4321, "box_conf_at_max_f1": 0.1234}
+
+
+def test_export_writes_the_checkpoints_max_f1_conf_and_the_runtime_uses_it(
+        checkpoint, tmp_path, capsys) -> None:
+    from skysense.core.errors import ConfigError
+    from skysense.export.onnx_export import export_onnx
+
+    weights = _with_metrics(checkpoint, tmp_path, VAL_METRICS)
+    out = tmp_path / "calibrated.onnx"
+    assert main(["export", "--weights", str(weights), "--out", str(out)]) == 0
+    assert "conf: 0.4321 (the validation confidence of maximum mask F1)" in capsys.readouterr().out
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert float(props["conf"]) == VAL_METRICS["conf_at_max_f1"]
+    seg = Segmenter(out)
+    assert (seg.conf, seg.conf_source) == (0.4321, "model")
+    assert Segmenter(out, conf=0.05).conf == 0.05
+    # --conf overrides the checkpoint's; a bad one stops before any export (file kept).
+    given = tmp_path / "given.onnx"
+    assert main(["export", "--weights", str(weights), "--out", str(given), "--conf", "0.6"]) == 0
+    assert "conf: 0.6 (given)" in capsys.readouterr().out
+    assert Segmenter(given).conf == 0.6
+    given.write_bytes(b"previous")
+    assert main(["export", "--weights", str(weights), "--out", str(given), "--conf", "1.5"]) == 1
+    err = capsys.readouterr().err
+    assert "--conf must be a number in (0, 1)" in err and len(err.strip().splitlines()) == 1
+    assert given.read_bytes() == b"previous"
+    with pytest.raises(ConfigError):
+        export_onnx(weights, given, conf=0.0)
+
+
+def test_a_degenerate_max_f1_conf_is_not_written() -> None:
+    """A validation without a true positive has F1 0 everywhere; its argmax is conf 0."""
+    from skysense.export.operating_point import export_conf
+
+    assert export_conf({"metrics": VAL_METRICS}) == (0.4321, "checkpoint")
+    assert export_conf({"metrics": {"f1": 0.0, "conf_at_max_f1": 0.0}}) == (None, "none")
+    assert export_conf({"metrics": {"f1": 0.0, "conf_at_max_f1": 0.3}}) == (None, "none")
+    assert export_conf({"metrics": {}}) == (None, "none")
+    assert export_conf({}, conf=0.3) == (0.3, "argument")
+
+
+def test_eval_takes_a_checkpoints_operating_conf_from_the_same_metric(checkpoint,
+                                                                      tmp_path) -> None:
+    """``eval --model best.pt`` reports the operating point its export would carry."""
+    from skysense.commands.eval import operating_conf_of
+
+    weights = _with_metrics(checkpoint, tmp_path, VAL_METRICS)
+    assert operating_conf_of(str(weights), object()) == (0.4321, "checkpoint")
+    assert operating_conf_of(str(checkpoint), object()) == (0.25, "default")

@@ -254,3 +254,54 @@ def test_mask_product_runs_on_one_blas_thread_and_restores_it() -> None:
     with one_blas_thread():
         assert blas_threads() and set(blas_threads()) == {1}
     assert blas_threads() == before
+
+
+# --- the operating threshold: metadata ``conf``, explicit and per-call overrides -------------
+# raw_rows() keeps (after NMS, empty mask dropped) scores 0.9, 0.7, 0.6, 0.5 and 0.2.
+
+
+def test_a_file_without_conf_runs_at_ultralytics_default(raw_model) -> None:
+    seg = Segmenter(raw_model)
+    assert (seg.conf, seg.conf_source, seg.model_conf) == (0.25, "default", None)
+    np.testing.assert_allclose(seg(np.zeros((64, 64, 3), np.uint8)).scores, [0.9, 0.7, 0.6, 0.5],
+                               rtol=1e-6)
+    assert "default" in seg.conf_note and "0.25" in seg.conf_note
+
+
+def test_the_models_own_conf_is_used_and_an_explicit_one_wins(model_dir) -> None:
+    path = write_fixed_output_model(model_dir / "own.onnx", raw_rows(), protos(),
+                                    metadata=dict(META, conf=0.55))
+    img = np.zeros((64, 64, 3), np.uint8)
+    own = Segmenter(path)
+    assert (own.conf, own.conf_source, own.model_conf) == (0.55, "model", 0.55)
+    np.testing.assert_allclose(own(img).scores, [0.9, 0.7, 0.6], rtol=1e-6)
+    given = Segmenter(path, conf=0.1)
+    assert (given.conf, given.conf_source, given.model_conf) == (0.1, "argument", 0.55)
+    np.testing.assert_allclose(given(img).scores, [0.9, 0.7, 0.6, 0.5, 0.2], rtol=1e-6)
+
+
+def test_a_per_call_conf_applies_to_that_call_only(model_dir) -> None:
+    path = write_fixed_output_model(model_dir / "own2.onnx", raw_rows(), protos(),
+                                    metadata=dict(META, conf=0.55))
+    seg = Segmenter(path)
+    img = np.zeros((64, 64, 3), np.uint8)
+    np.testing.assert_allclose(seg(img, conf=0.65).scores, [0.9, 0.7], rtol=1e-6)
+    np.testing.assert_allclose(seg.predict(img, conf=0.3).scores, [0.9, 0.7, 0.6, 0.5],
+                               rtol=1e-6)
+    both = seg([img, img], conf=0.95)
+    assert [len(r) for r in both] == [0, 0]
+    assert seg.conf == 0.55 and len(seg(img)) == 3  # the instance's threshold is unchanged
+
+
+def test_bad_conf_values_are_named(model_dir, raw_model) -> None:
+    from skysense.core.errors import ConfigError
+
+    for bad in ("1.5", "'high'", "0"):
+        path = write_fixed_output_model(model_dir / "badconf.onnx", raw_rows(), protos(),
+                                        metadata=dict(META, conf=bad))
+        with pytest.raises(ModelFormatError, match=r"badconf\.onnx.*metadata 'conf'"):
+            Segmenter(path)
+    with pytest.raises(ConfigError, match=r"conf must be a number in \[0, 1\]"):
+        Segmenter(raw_model, conf=1.5)
+    with pytest.raises(ConfigError):
+        Segmenter(raw_model)(np.zeros((64, 64, 3), np.uint8), conf=-0.1)

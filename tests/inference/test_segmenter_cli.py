@@ -55,3 +55,42 @@ def test_segment_bad_inputs_are_one_line_exit_1(tmp_path, model, capsys) -> None
         lines = [ln for ln in err.splitlines() if "%|" not in ln and ln.strip()]  # not tqdm's
         assert rc == 1 and len(lines) == 1 and lines[0].startswith("error:")
         assert ("junk.png" in err) if "m.onnx" in args[1] else ("x.onnx" in err)
+
+
+def _instances(out) -> int:
+    return len((out / "detections.csv").read_text().splitlines()) - 1
+
+
+def test_segment_conf_defaults_to_the_models_own_and_conf_overrides_it(tmp_path, capsys) -> None:
+    rows = np.zeros((4 + 1 + 32, 84), np.float32)
+    rows[:5, 0] = [20, 20, 16, 16, 0.9]
+    rows[5, 0] = 1.0
+    protos = np.zeros((32, 16, 16), np.float32)
+    protos[0] = 1.0
+    strict = write_fixed_output_model(tmp_path / "strict.onnx", rows, protos,
+                                      metadata={"names": {0: "cloud"}, "conf": 0.95})
+    img = tmp_path / "a.png"
+    cv2.imwrite(str(img), np.full((64, 64, 3), 40, np.uint8))
+    runs = {"own": [], "given": ["--conf", "0.5"]}
+    for name, extra in runs.items():
+        out = tmp_path / name
+        assert main(["segment", "--model", str(strict), str(img), "--out", str(out), *extra]) == 0
+        runs[name] = (_instances(out), capsys.readouterr().out)
+    assert runs["own"][0] == 0 and "conf 0.95 (the model's own)" in runs["own"][1]
+    assert runs["given"][0] == 1 and "conf 0.5 (given)" in runs["given"][1]
+
+
+def test_segment_a_very_high_conf_finds_nothing(tmp_path, model, capsys) -> None:
+    img = tmp_path / "a.png"
+    cv2.imwrite(str(img), np.full((64, 64, 3), 40, np.uint8))
+    assert main(["segment", "--model", str(model), str(img), "--out", str(tmp_path / "d")]) == 0
+    assert _instances(tmp_path / "d") == 1  # no conf in the file: 0.25 keeps the 0.9 cloud
+    assert main(["segment", "--model", str(model), str(img), "--out", str(tmp_path / "h"),
+                 "--conf", "0.99"]) == 0
+    assert _instances(tmp_path / "h") == 0
+    mask = cv2.imread(str(tmp_path / "h" / "masks" / "a.png"), cv2.IMREAD_UNCHANGED)
+    assert not mask.any()
+    capsys.readouterr()
+    assert main(["segment", "--model", str(model), str(img), "--out", str(tmp_path / "x"),
+                 "--conf", "2"]) == 2  # a usage error
+    assert "--conf" in capsys.readouterr().err

@@ -107,27 +107,28 @@ def test_classical_eval_never_imports_torch(toy) -> None:
     assert proc.returncode == 0, proc.stderr[-500:]
 
 
-def test_eval_onnx_model_end_to_end(tmp_path) -> None:
-    """An ONNX file whose head always outputs one box (centre 32, 24, size 40 x 30 in its 64 x 64
-    input) with a mask filling it. On 160 x 120 images the letterbox scales by 0.4 and pads 8 px
-    at the top, so the box maps to x 30..130, y 2.5..77.5 of the image. A dataset whose only
-    cloud is that rectangle must then score mAP50 0.995 (one exact TP per image) through
-    ``eval --model FILE.onnx``."""
-    pytest.importorskip("onnx")
+def _fixed_box_model(path, **metadata):
+    """An ONNX file whose head always outputs one box scoring 0.9 (centre 32, 24, size 40 x 30
+    in its 64 x 64 input) with a mask filling it."""
     fixed = pytest.importorskip("skysense.export.fixed_model")
-    pytest.importorskip("skysense.inference.segmenter")
-    from skysense.datasets.writers import write_dataset_yaml, write_sample
-
     o0 = np.zeros((37, 84), np.float32)
     o0[:4, 0] = (32, 24, 40, 30)
     o0[4, 0] = 0.9  # class score of anchor 0; every other anchor scores 0
     o0[5, 0] = 1.0  # mask coefficient 0 ...
     o1 = np.zeros((32, 16, 16), np.float32)
     o1[0] = 1.0  # ... times prototype 0 = logit 1 everywhere: the mask is the box
-    model = fixed.write_fixed_output_model(
-        tmp_path / "fixed.onnx", o0, o1, input_shape=(1, 3, 64, 64),
-        metadata={"names": {0: "cloud"}, "imgsz": [64, 64], "stride": 32, "task": "segment"})
-    root = tmp_path / "rect"
+    return fixed.write_fixed_output_model(
+        path, o0, o1, input_shape=(1, 3, 64, 64),
+        metadata={"names": {0: "cloud"}, "imgsz": [64, 64], "stride": 32, "task": "segment",
+                  **metadata})
+
+
+def _rect_dataset(root):
+    """Three 160 x 120 images whose only cloud is the rectangle _fixed_box_model finds: the
+    letterbox scales by 0.4 and pads 8 px at the top, so its box maps to x 30..130,
+    y 2.5..77.5."""
+    from skysense.datasets.writers import write_dataset_yaml, write_sample
+
     rng = np.random.default_rng(0)
     for i in range(3):
         image = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
@@ -136,11 +137,53 @@ def test_eval_onnx_model_end_to_end(tmp_path) -> None:
         poly = np.array([[30, 3], [129, 3], [129, 77], [30, 77]], float)
         write_sample(root / "val", f"r{i}", image, [0], [poly], mask)
     write_dataset_yaml(root, ["cloud"])
+    return root
+
+
+def test_eval_onnx_model_end_to_end(tmp_path) -> None:
+    """A dataset whose only cloud is the fixed model's rectangle must score mAP50 0.995 (one
+    exact TP per image) through ``eval --model FILE.onnx``."""
+    pytest.importorskip("onnx")
+    pytest.importorskip("skysense.inference.segmenter")
+    model = _fixed_box_model(tmp_path / "fixed.onnx")
+    root = _rect_dataset(tmp_path / "rect")
     out = tmp_path / "onnx.json"
     assert main(["eval", "--model", str(model), "--data", str(root), "--json", str(out)]) == 0
     res = json.loads(out.read_text())
     assert res["images"] == 3 and res["predictions"] == 3
     assert res["mAP50"] == pytest.approx(0.995) and res["pixel_iou"] > 0.95
+    assert (res["operating_conf"], res["operating_conf_source"]) == (0.25, "default")
+    assert res["operating_precision"] == res["operating_recall"] == pytest.approx(1.0)
+
+
+def test_eval_keeps_mAP_at_the_low_conf_and_reports_the_operating_point(tmp_path,
+                                                                        capsys) -> None:
+    """A model whose own conf (0.95) is above its only score (0.9): mAP and Ultralytics'
+    max-F1 precision / recall still see every prediction (validated down to --conf 0.001),
+    while the figures at the operating point, and the pixel metrics of the runtime's union
+    mask, see none; --operating-conf moves that point."""
+    pytest.importorskip("onnx")
+    model = _fixed_box_model(tmp_path / "strict.onnx", conf=0.95)
+    root = _rect_dataset(tmp_path / "rect")
+    out = tmp_path / "strict.json"
+    assert main(["eval", "--model", str(model), "--data", str(root), "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    res = json.loads(out.read_text())
+    for key in REQUIRED:
+        assert key in res, key
+    assert res["mAP50"] == pytest.approx(0.995) and res["predictions"] == 3
+    assert res["precision"] == pytest.approx(1.0) and res["recall"] == pytest.approx(1.0)
+    assert (res["operating_conf"], res["operating_conf_source"]) == (0.95, "model")
+    assert res["operating_recall"] == 0.0 and res["operating_f1"] == 0.0
+    assert res["pixel_conf"] == 0.95 and res["pixel_recall"] == 0.0
+    assert "at the operating conf 0.95 (the model's own)" in printed
+    assert f"at conf {res['conf_at_max_f1']:.3g}, where the mask F1 peaks" in printed
+    args = ["--operating-conf", "0.5", "--pixel-conf", "0.3", "--json", str(out)]
+    assert main(["eval", "--model", str(model), "--data", str(root), *args]) == 0
+    res = json.loads(out.read_text())
+    assert (res["operating_conf"], res["operating_conf_source"]) == (0.5, "argument")
+    assert res["operating_recall"] == pytest.approx(1.0) and res["pixel_conf"] == 0.3
+    assert res["pixel_iou"] > 0.95
 
 
 def test_eval_by_size_prints_and_writes_the_ranges(toy, tmp_path, capsys) -> None:

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from skysense.commands._common import progress
+from skysense.commands.bags import export_bag_cmd, import_bag_cmd
 
 
 @click.group("data")
@@ -16,6 +17,7 @@ def data() -> None:
     \b
     Layouts: MLAD-C (a dataset yaml with train/ and val/, each with images/, labels/,
     masks/), full_hd_mladc / MLSD-C pair folders (images/ + masks/), and clips.
+    Flight recordings (ROS bags) become clips with import-bag, and clips bags with export-bag.
     """
 
 
@@ -167,3 +169,7 @@ def augment(
         progress=lambda it, total, desc: progress(it, total=total, desc=desc, unit="img"),
     )
     click.echo(f"wrote {out}")
+
+
+data.add_command(import_bag_cmd)
+data.add_command(export_bag_cmd)

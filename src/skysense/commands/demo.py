@@ -13,10 +13,9 @@ from pathlib import Path
 import click
 
 from skysense.commands._common import SIZE, progress
+from skysense.core.paths import SHIPPED_MODEL, shipped_model
 
-#: The model shipped in the package, trained by ``skysense train`` on ``skysense sim`` data
-#: (recipe configs/train/demo.yaml; the README's "The shipped model" reproduces it).
-SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "assets" / "skysense-cloud-n.onnx"
+__all__ = ["SHIPPED_MODEL", "demo", "headline"]
 
 
 def _clip_matches(clip_dir: Path, settings: dict) -> bool:
@@ -89,6 +88,13 @@ def _train_model(out: Path, n_images: int, minutes: float) -> Path:
     help="An ONNX model to use instead of the shipped one.",
 )
 @click.option(
+    "--conf",
+    type=click.FloatRange(0.0, 1.0),
+    default=None,
+    help="Segmentation confidence threshold (default: the model's own, metadata 'conf'; 0.25 "
+    "for a model without one).",
+)
+@click.option(
     "--config",
     "config_name",
     default="default",
@@ -109,6 +115,7 @@ def demo(
     train_images: int,
     speed_kt: str,
     model: Path | None,
+    conf: float | None,
     config_name: str,
     size: tuple[int, int],
     max_frames: int | None,
@@ -123,7 +130,6 @@ def demo(
     """
     import numpy as np
 
-    from skysense.core.errors import ModelFormatError
     from skysense.formats import read_clip
     from skysense.inference import Segmenter, load_pipeline_config
     from skysense.inference.runner import run_clip
@@ -134,12 +140,8 @@ def demo(
     if do_train:
         model = _train_model(out, train_images, train_minutes)
     elif model is None:
-        model = SHIPPED_MODEL
-        if not model.is_file():
-            raise ModelFormatError(
-                "the shipped model is missing from this install; use --train or --model", model
-            )
-    segmenter = Segmenter(model)
+        model = shipped_model()
+    segmenter = Segmenter(model, conf=conf)
     settings = {"speed_kt": float(speed_kt), "size": list(size), "max_frames": max_frames}
     clip_dir = out / f"clip-{speed_kt}kt"
     if _clip_matches(clip_dir, settings):
@@ -155,10 +157,10 @@ def demo(
         mask_source="model",
         rng=np.random.default_rng(0),
     )
-    click.echo(headline(result.metrics, model, build_report(run_dir)))
+    click.echo(headline(result.metrics, model, build_report(run_dir), segmenter.conf_note))
 
 
-def headline(m: dict, model: Path, report: Path) -> str:
+def headline(m: dict, model: Path, report: Path, conf_note: str = "") -> str:
     """The few lines a new user reads first: where the clouds were found, and how fast."""
 
     def km(v: float | None) -> str:
@@ -170,7 +172,7 @@ def headline(m: dict, model: Path, report: Path) -> str:
     rt = m.get("realtime_factor")
     return "\n".join(
         [
-            f"model: {model}",
+            f"model: {model}" + (f", {conf_note}" if conf_note else ""),
             f"first occupied cell inside a cloud volume at {km(m.get('first_inside_m'))} "
             "from the nearest cloud centre",
             f"occupied cells inside the cloud volumes closer than 7 km: "

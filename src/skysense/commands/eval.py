@@ -67,6 +67,42 @@ def build_predictor(model: str, conf: float, iou: float, imgsz: int | None, max_
         raise ConfigError(str(exc), path) from exc
 
 
+def operating_conf_of(model: str, predictor: Any) -> tuple[float, str]:
+    """The threshold the model runs at outside evaluation, and its source.
+
+    An ONNX file's own ``conf`` (``"model"``), a checkpoint's validation confidence of maximum
+    mask F1 (``"checkpoint"``, what its export would carry), else 0.25 (``"default"``).
+    """
+    from skysense.formats.model import DEFAULT_CONF, conf_from_metrics
+
+    own = getattr(predictor, "model_conf", None)
+    if own is not None:
+        return float(own), "model"
+    if model != "classical" and Path(model).suffix.lower() == ".pt":
+        from skysense.training.checkpoint import load_checkpoint
+
+        found = conf_from_metrics(dict(load_checkpoint(model).get("metrics") or {}))
+        if found is not None:
+            return found, "checkpoint"
+    return DEFAULT_CONF, "default"
+
+
+def at_conf(curves: dict[str, Any], conf: float) -> dict[str, float]:
+    """Class-mean mask precision, recall and F1 (IoU 0.5) of the detections above ``conf``.
+
+    Read from the evaluator's curves against confidence, as Ultralytics reads its max-F1
+    figures, so at ``conf_at_max_f1`` these equal ``precision`` and ``recall``.
+    """
+    import numpy as np
+
+    x = np.asarray(curves["x"], float)
+    p = np.array([np.interp(conf, x, c) for c in curves["precision_conf"]])
+    r = np.array([np.interp(conf, x, c) for c in curves["recall_conf"]])
+    f1 = 2 * p * r / np.maximum(p + r, 1e-16)
+    return {k: float(v.mean()) if v.size else 0.0
+            for k, v in (("precision", p), ("recall", r), ("f1", f1))}
+
+
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
     """Write JSON beside the target, then rename it into place (a crash leaves the old file)."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -103,6 +139,7 @@ def format_table(metrics: dict[str, Any]) -> str:
     lines.append(f"{'images / instances / predictions':30s} {metrics['images']} / "
                  f"{metrics['instances']} / {metrics['predictions']}")
     lines.append(f"{'ms per image':30s} {metrics['ms_per_image']:8.1f}")
+    lines += _operating_lines(metrics)
     per_class = metrics.get("per_class") or {}
     if len(per_class) > 1:
         lines.append("")
@@ -113,16 +150,41 @@ def format_table(metrics: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _operating_lines(metrics: dict[str, Any]) -> list[str]:
+    """What the precision / recall rows mean, and the figures at the model's own threshold."""
+    if "conf_at_max_f1" not in metrics:
+        return []
+    lines = ["", f"precision / recall above: at conf {metrics['conf_at_max_f1']:.3g}, where the "
+             "mask F1 peaks on this split (Ultralytics' definition)"]
+    if "operating_conf" in metrics:
+        origin = {"model": "the model's own", "checkpoint": "the checkpoint's max-F1 conf",
+                  "default": "default; the model has no conf",
+                  "argument": "given"}[metrics["operating_conf_source"]]
+        lines.append(f"at the operating conf {metrics['operating_conf']:.3g} ({origin}): mask "
+                     f"precision {metrics['operating_precision']:.3f}, recall "
+                     f"{metrics['operating_recall']:.3f}, F1 {metrics['operating_f1']:.3f}")
+    if "pixel_conf" in metrics:
+        lines.append(f"pixel metrics: the union mask of instances above conf "
+                     f"{metrics['pixel_conf']:.3g}")
+    return lines
+
+
 def evaluate_dataset(predictor: Any, dataset: Any, names: dict[int, str], pixel_conf: float,
                      max_det: int, show_progress: bool = True,
-                     by_size: bool = False) -> dict[str, Any]:
-    """Run ``predictor`` over ``dataset`` (Samples) into one evaluator; adds ``ms_per_image``
-    and, with ``by_size``, ``by_size`` (mask AP per COCO area range, pycocotools)."""
+                     by_size: bool = False,
+                     operating_conf: float | None = None) -> dict[str, Any]:
+    """Run ``predictor`` over ``dataset`` (Samples) into one evaluator; adds ``ms_per_image``,
+    with ``by_size`` ``by_size`` (mask AP per COCO area range, pycocotools), and with
+    ``operating_conf`` ``operating_precision, operating_recall, operating_f1`` (:func:`at_conf`)
+    and ``operating_recall_large`` (clouds of at least 32² px found at that conf, mask IoU 0.5).
+    """
     from skysense.commands._common import progress
     from skysense.metrics import SegmentationEvaluator, SizeBreakdown
+    from skysense.metrics.recall import OperatingRecall
 
     ev = SegmentationEvaluator(names, max_det=max_det, pixel_conf=pixel_conf)
     sizes = SizeBreakdown(max_det) if by_size else None
+    large = OperatingRecall(operating_conf) if operating_conf is not None else None
     total = len(dataset) if hasattr(dataset, "__len__") else None
     spent = 0.0
     items = progress(dataset, total=total, desc="eval", unit="img") if show_progress else dataset
@@ -133,8 +195,14 @@ def evaluate_dataset(predictor: Any, dataset: Any, names: dict[int, str], pixel_
         ev.process(sample, pred)
         if sizes is not None:
             sizes.process(sample, pred)
+        if large is not None:
+            large.process(sample, pred)
     metrics = ev.evaluate()
     metrics["ms_per_image"] = 1e3 * spent / max(metrics["images"], 1)
+    if operating_conf is not None:
+        at = at_conf(ev.curves("mask"), operating_conf)
+        metrics.update({f"operating_{k}": v for k, v in at.items()})
+        metrics["operating_recall_large"] = large.evaluate()["recall"]
     if sizes is not None:
         metrics["by_size"] = sizes.evaluate()
     return metrics
@@ -150,23 +218,31 @@ def evaluate_dataset(predictor: Any, dataset: Any, names: dict[int, str], pixel_
 @click.option("--json", "json_path", type=click.Path(dir_okay=False),
               help="Write the metrics to this JSON file (atomically).")
 @click.option("--conf", default=0.001, show_default=True,
-              help="Confidence threshold of the predictor (Ultralytics validates at 0.001).")
+              help="Confidence threshold of the predictor (Ultralytics validates at 0.001); "
+                   "mAP needs it low.")
+@click.option("--operating-conf", type=float, default=None,
+              help="Also report mask precision / recall at this threshold (default: the "
+                   "model's own: an ONNX file's 'conf', a checkpoint's max-F1 conf, else 0.25).")
 @click.option("--iou", default=0.7, show_default=True, help="NMS IoU threshold.")
 @click.option("--imgsz", type=int, default=None,
               help="Network input size (default: the model's own).")
 @click.option("--max-det", default=300, show_default=True, help="Detections kept per image.")
-@click.option("--pixel-conf", default=0.25, show_default=True,
-              help="Score an instance needs to count in the pixel metrics' union mask.")
+@click.option("--pixel-conf", type=float, default=None,
+              help="Score an instance needs to count in the pixel metrics' union mask "
+                   "(default: the operating conf, as the runtime's mask).")
 @click.option("--by-size", is_flag=True,
               help="Also mask AP per COCO area range (small < 32² px, medium, large > 96² px), "
                    "by pycocotools.")
-def eval_cmd(model: str, data: str, split: str, json_path: str | None, conf: float, iou: float,
-             imgsz: int | None, max_det: int, pixel_conf: float, by_size: bool) -> None:
+def eval_cmd(model: str, data: str, split: str, json_path: str | None, conf: float,
+             operating_conf: float | None, iou: float, imgsz: int | None, max_det: int,
+             pixel_conf: float | None, by_size: bool) -> None:
     """Evaluate a segmenter on a labelled dataset split.
 
     Instance metrics are Ultralytics' (yolo val): precision and recall at the confidence of
-    maximum F1, mAP50 and mAP50-95 of masks and boxes; pixel precision, recall, IoU and F1 of
-    the union cloud mask are pooled over the split.
+    maximum F1 on this split, mAP50 and mAP50-95 of masks and boxes, all from predictions down
+    to --conf. Mask precision and recall are also reported at the model's operating threshold
+    (what segment and run use); pixel precision, recall, IoU and F1 of the union cloud mask at
+    that threshold are pooled over the split.
 
     \b
     Examples:
@@ -174,23 +250,33 @@ def eval_cmd(model: str, data: str, split: str, json_path: str | None, conf: flo
       skysense eval --model model.onnx --data MLAD-C/augmented_mladc/mladc.yaml
       skysense eval --model classical --data synth --split val
       skysense eval --model model.onnx --data synth --by-size
+      skysense eval --model model.onnx --data synth --operating-conf 0.4
     """
     from skysense.datasets import open_dataset
 
-    if not 0.0 <= conf < 1.0 or not 0.0 < iou <= 1.0 or not 0.0 <= pixel_conf <= 1.0:
-        raise click.BadParameter("--conf and --pixel-conf must be in [0, 1), --iou in (0, 1]")
+    if not 0.0 <= conf < 1.0 or not 0.0 < iou <= 1.0:
+        raise click.BadParameter("--conf must be in [0, 1), --iou in (0, 1]")
+    for name, value in (("--operating-conf", operating_conf), ("--pixel-conf", pixel_conf)):
+        if value is not None and not 0.0 <= value <= 1.0:
+            raise click.BadParameter(f"{name} must be in [0, 1], got {value}")
     dataset = open_dataset(data, split)
     if len(dataset) == 0:
         raise DataError(f"the {split!r} split has no images", data)
     names = dict(enumerate(getattr(dataset, "names", None) or []))
     predictor = build_predictor(model, conf, iou, imgsz, max_det)
+    if operating_conf is not None:
+        op_conf, op_source = operating_conf, "argument"
+    else:
+        op_conf, op_source = operating_conf_of(model, predictor)
+    pixel_conf = op_conf if pixel_conf is None else pixel_conf
     try:
         metrics = evaluate_dataset(predictor, dataset, names, pixel_conf, max_det,
-                                   by_size=by_size)
+                                   by_size=by_size, operating_conf=op_conf)
     except OSError as exc:
         raise DataError(f"cannot read the dataset: {exc}", data) from exc
     metrics = {**metrics, "model": model, "data": str(data), "split": split, "conf": conf,
-               "iou": iou, "max_det": max_det, "pixel_conf": pixel_conf}
+               "iou": iou, "max_det": max_det, "pixel_conf": pixel_conf,
+               "operating_conf": op_conf, "operating_conf_source": op_source}
     click.echo(format_table(metrics))
     if by_size:
         from skysense.metrics.by_size import format_sizes

@@ -26,30 +26,46 @@ import click
                    "val images, else toy images).")
 @click.option("--tolerance", type=float, default=1e-3, show_default=True,
               help="Absolute part of the parity bound (plus 1e-4 x the largest value).")
+@click.option("--conf", type=float, default=None,
+              help="Operating threshold to write as metadata 'conf' (default: the checkpoint's "
+                   "validation confidence of maximum mask F1).")
 def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: bool,
            simplify: bool, half_weights: bool, batch: int, parity_images: tuple[str, ...],
-           tolerance: float) -> None:
+           tolerance: float, conf: float | None) -> None:
     """Export a checkpoint to ONNX (YOLOv8-seg layout) and check it against PyTorch.
 
     The ONNX file has input 'images' and outputs 'output0' / 'output1' as Ultralytics
     names them, and metadata props as Ultralytics writes them plus skysense's (channels,
-    training config, metrics), so ``skysense segment``, ``skysense eval`` and Ultralytics tools
-    read it. The export fails (exit 1, the old file kept) if onnxruntime and PyTorch differ by
-    more than --tolerance.
+    training config, metrics, and 'conf': the operating threshold the runtime uses unless
+    told another), so ``skysense segment``, ``skysense eval`` and Ultralytics tools read it.
+    The export fails (exit 1, the old file kept) if onnxruntime and PyTorch differ by more
+    than --tolerance.
 
     \b
     Examples:
       skysense export --weights runs/train/best.pt --out cloud-n.onnx
       skysense export --weights best.pt --out cloud.onnx --imgsz 640 --dynamic --simplify
       skysense export --weights best.pt --out cloud-small.onnx --half-weights
+      skysense export --weights best.pt --out cloud.onnx --conf 0.3
     """
     from skysense.export.onnx_export import export_onnx
 
     res = export_onnx(weights, out_path, imgsz=imgsz, opset=opset, dynamic=dynamic,
                       simplify=simplify, batch=batch, half_weights=half_weights,
-                      real_images=[Path(p) for p in parity_images] or None, tolerance=tolerance)
+                      real_images=[Path(p) for p in parity_images] or None, tolerance=tolerance,
+                      conf=conf)
     for line in res.parity.lines():
         click.echo(line)
+    click.echo(_conf_line(res.conf, res.conf_source, weights))
     h, w = res.imgsz
     click.echo(f"wrote {res.path} ({h}x{w}, opset {opset}{', dynamic' if dynamic else ''}): "
                "parity passed")
+
+
+def _conf_line(conf: float | None, source: str, weights: str) -> str:
+    """Say which operating threshold the file carries, or why it carries none."""
+    if conf is None:
+        return (f"conf: none written ({weights} has no validation conf_at_max_f1); the runtime "
+                "will use 0.25 unless given --conf")
+    origin = "given" if source == "argument" else "the validation confidence of maximum mask F1"
+    return f"conf: {conf:.4g} ({origin})"

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from skysense.commands.bags import BAG_OUT, write_bag
+
 
 @click.command("run")
 @click.option(
@@ -18,13 +20,21 @@ import click
 @click.option(
     "--model",
     default=None,
-    help="Segmentation model (.onnx), or 'classical' for the non-learned baseline.",
+    help="Segmentation model (.onnx), or 'classical' for the non-learned baseline "
+    "(default: the model shipped in the package).",
 )
 @click.option(
     "--mask-source",
     type=click.Choice(["model", "truth"]),
     default=None,
     help="'truth' uses the clip's masks/ instead of a model (default: model).",
+)
+@click.option(
+    "--conf",
+    type=click.FloatRange(0.0, 1.0),
+    default=None,
+    help="Segmentation confidence threshold (default: the model's own, metadata 'conf'; "
+    "0.25 for a model without one).",
 )
 @click.option(
     "--config",
@@ -49,10 +59,17 @@ import click
     help="Skip plots and report.html (build later with skysense report).",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seeds RANSAC.")
+@click.option(
+    "--bag-out",
+    type=BAG_OUT,
+    default=None,
+    help="Also write the run as a ROS 2 bag (Octomap, OccupancyGrid, PointCloud2 per sample).",
+)
 def run(
     clip_dir: Path,
     model: str | None,
     mask_source: str | None,
+    conf: float | None,
     config_path: str,
     baseline_m: float | None,
     out: Path,
@@ -61,6 +78,7 @@ def run(
     threads: int | None,
     no_report: bool,
     seed: int,
+    bag_out: Path | None,
 ) -> None:
     """Estimate cloud positions over a clip into occupancy grids, and report.
 
@@ -69,8 +87,10 @@ def run(
 
     \b
     Examples:
-      skysense run --clip clip250 --mask-source truth --out runs/c250
+      skysense run --clip clip250 --out runs/c250          # the shipped model
+      skysense run --clip clip250 --mask-source truth --out runs/truth
       skysense run --clip clip70 --model model.onnx --config paper --baseline-m 50 --out runs/p70
+      skysense run --clip clip250 --model model.onnx --conf 0.4 --out runs/c250-strict
       skysense report runs/c250
     """
     import numpy as np
@@ -80,13 +100,12 @@ def run(
     from skysense.inference.config import load_pipeline_config
     from skysense.inference.runner import run_clip
 
-    source = mask_source or ("model" if model is not None else None)
-    if source is None:
-        raise click.UsageError("give --model FILE.onnx or --mask-source truth")
-    if source == "model" and model is None:
-        raise click.UsageError("--mask-source model needs --model FILE.onnx")
+    source = mask_source or "model"
     if source == "truth" and model is not None:
         raise click.UsageError("--model and --mask-source truth exclude each other")
+    if conf is not None and (source == "truth" or model == "classical"):
+        raise click.UsageError("--conf applies to an ONNX model, not to "
+                               f"{'--mask-source truth' if source == 'truth' else 'classical'}")
     overrides: dict = {}
     if baseline_m is not None:
         overrides["sampling.baseline_m"] = baseline_m
@@ -102,15 +121,7 @@ def run(
         overrides["wind.remove"], overrides["wind.ned_ms"] = True, wind
     config = load_pipeline_config(config_path, overrides=overrides)
     clip = read_clip(clip_dir)
-    segmenter = None
-    if source == "model" and model == "classical":
-        from skysense.inference.classical import ClassicalSegmenter
-
-        segmenter = ClassicalSegmenter()
-    elif source == "model":
-        from skysense.inference.segmenter import Segmenter
-
-        segmenter = Segmenter(model, threads=threads)
+    segmenter = _segmenter(model, conf, threads) if source == "model" else None
     if max_frames is not None and max_frames < 1:
         raise ConfigError(f"--max-frames must be >= 1, got {max_frames}")
     result = run_clip(
@@ -133,6 +144,24 @@ def run(
         f"inside share <7 km {_fmt(m.get('inside_share_lt7km'), '')}, "
         f"first inside {_fmt(m.get('first_inside_m'), 'm')}"
     )
+    if bag_out is not None:
+        write_bag(out, bag_out)
+
+
+def _segmenter(model: str | None, conf: float | None, threads: int | None):
+    """The ``--model`` segmenter (the shipped one by default), said on stderr."""
+    if model == "classical":
+        from skysense.inference.classical import ClassicalSegmenter
+
+        click.echo("model: classical", err=True)
+        return ClassicalSegmenter()
+    from skysense.core.paths import shipped_model
+    from skysense.inference.segmenter import Segmenter
+
+    seg = Segmenter(model if model is not None else shipped_model(), conf=conf, threads=threads)
+    click.echo(f"model: {seg.path}{' (shipped)' if model is None else ''}, {seg.conf_note}",
+               err=True)
+    return seg
 
 
 def _fmt(v: float | None, unit: str) -> str:

@@ -50,12 +50,14 @@ def _unique_stems(paths: list[Path]) -> list[str]:
 @click.argument("images", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Output folder: masks/, overlays/ and detections.csv.")
-@click.option("--conf", default=0.25, show_default=True, help="Confidence threshold.")
+@click.option("--conf", type=click.FloatRange(0.0, 1.0), default=None,
+              help="Confidence threshold (default: the model's own, metadata 'conf'; 0.25 for "
+                   "a model without one).")
 @click.option("--iou", default=0.7, show_default=True, help="NMS IoU threshold.")
 @click.option("--max-det", default=300, show_default=True, help="Instances per image at most.")
 @click.option("--threads", default=None, type=int, help="onnxruntime threads (default: all).")
-def segment(model_path: str, images: tuple[str, ...], out_dir: str, conf: float, iou: float,
-            max_det: int, threads: int | None) -> None:
+def segment(model_path: str, images: tuple[str, ...], out_dir: str, conf: float | None,
+            iou: float, max_det: int, threads: int | None) -> None:
     """Segment clouds in IMAGES with an ONNX model.
 
     Writes, per image, OUT/masks/NAME.png (the cloud mask: 255 = cloud), OUT/overlays/NAME.png
@@ -92,4 +94,4 @@ def segment(model_path: str, images: tuple[str, ...], out_dir: str, conf: float,
                         f"{x1:.2f},{y1:.2f},{x2:.2f},{y2:.2f},{int(res.masks[k].sum())}")
     write_text_atomic(out / "detections.csv", "\n".join(rows) + "\n")
     click.echo(f"segmented {len(paths)} image(s), {len(rows) - 1} instance(s), "
-               f"{total_ms / max(len(paths), 1):.1f} ms/image -> {out}")
+               f"{total_ms / max(len(paths), 1):.1f} ms/image, {seg.conf_note} -> {out}")

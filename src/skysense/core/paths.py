@@ -5,12 +5,27 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from skysense.core.errors import ConfigError
+from skysense.core.errors import ConfigError, ModelFormatError
 
 #: ``configs/`` of a source checkout (src/skysense/core/paths.py -> repository root).
 REPO_CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 #: the copy shipped inside the package, for installs that are not a source checkout.
 PACKAGE_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+#: The segmentation model shipped in the package, trained by ``skysense train`` on
+#: ``skysense sim`` data (recipe configs/train/demo.yaml; README, "The shipped model").
+SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "assets" / "skysense-cloud-n.onnx"
+
+
+def shipped_model() -> Path:
+    """The shipped model's path (what ``skysense demo`` and ``skysense run`` use by default).
+
+    Raises:
+        ModelFormatError: this install lacks it.
+    """
+    if not SHIPPED_MODEL.is_file():
+        raise ModelFormatError("the shipped model is missing from this install; give --model",
+                               SHIPPED_MODEL)
+    return SHIPPED_MODEL
 
 
 def config_dirs() -> list[Path]:

@@ -4,7 +4,7 @@ Import the submodules directly (``skysense.export.onnx_export``); they need the 
 extra (torch, onnx), which is why nothing heavy is imported here.
 """
 
-__all__ = ["check_parity", "export_onnx", "write_fixed_output_model"]
+__all__ = ["check_parity", "export_onnx", "set_model_conf", "write_fixed_output_model"]
 
 
 def __getattr__(name: str):
@@ -16,6 +16,10 @@ def __getattr__(name: str):
         from skysense.export.parity import check_parity
 
         return check_parity
+    if name == "set_model_conf":
+        from skysense.export.operating_point import set_model_conf
+
+        return set_model_conf
     if name == "write_fixed_output_model":
         from skysense.export.fixed_model import write_fixed_output_model
 

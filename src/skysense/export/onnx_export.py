@@ -21,8 +21,10 @@ import numpy as np
 
 from skysense.core.errors import ConfigError, ModelFormatError
 from skysense.export.half_weights import HALF_RTOL, store_weights_fp16
+from skysense.export.operating_point import export_conf
 from skysense.export.parity import DEFAULT_TOLERANCE, RTOL, ParityReport, check_parity
 from skysense.formats.model import (
+    CONF_KEY,
     INPUT_NAME,
     OUTPUT_DETECTIONS,
     OUTPUT_PROTOS,
@@ -45,17 +47,23 @@ class ExportResult:
         parity: the parity report.
         metadata: the metadata props written (strings).
         imgsz: (height, width) of the export input.
+        conf: the operating threshold written as ``conf``, or None (none written).
+        conf_source: ``"argument"``, ``"checkpoint"`` (its validation max-F1 confidence) or
+            ``"none"``.
     """
 
     path: Path
     parity: ParityReport
     metadata: dict[str, str]
     imgsz: tuple[int, int]
+    conf: float | None = None
+    conf_source: str = "none"
 
 
 def build_metadata(ckpt: dict[str, Any], cfg: Any, imgsz: tuple[int, int], batch: int,
-                   args: dict[str, Any]) -> dict[str, str]:
-    """Metadata props: Ultralytics' keys (section 2.2 of the reference), then skysense's."""
+                   args: dict[str, Any], conf: float | None = None) -> dict[str, str]:
+    """Metadata props: Ultralytics' keys (section 2.2 of the reference), then skysense's
+    (``conf`` only when there is one: the runtime reads a missing one as 0.25)."""
     from skysense import __version__
     from skysense.core.config import to_plain
 
@@ -79,6 +87,7 @@ def build_metadata(ckpt: dict[str, Any], cfg: Any, imgsz: tuple[int, int], batch
         "args": args,
         "channels": int(cfg.in_channels),
         "end2end": False,
+        **({CONF_KEY: float(conf)} if conf is not None else {}),
         "skysense_version": __version__,
         "skysense_model_config": json.dumps(to_plain(cfg)),
         "skysense_train_config": json.dumps(ckpt.get("train_config") or {}),
@@ -168,7 +177,8 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
                 imgsz: int | tuple[int, int] | None = None, opset: int = DEFAULT_OPSET,
                 dynamic: bool = False, simplify: bool = False, batch: int = 1,
                 real_images: list[Path] | None = None, tolerance: float = DEFAULT_TOLERANCE,
-                seed: int = 0, half_weights: bool = False) -> ExportResult:
+                seed: int = 0, half_weights: bool = False,
+                conf: float | None = None) -> ExportResult:
     """Export a skysense checkpoint to ONNX and prove parity.
 
     Args:
@@ -185,10 +195,12 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
         seed: seeds the random parity inputs.
         half_weights: store the weights as float16 (half the file; compute stays float32;
             the parity bound's relative part becomes ``HALF_RTOL``).
+        conf: the operating threshold to write as ``conf``; default the checkpoint's
+            validation confidence of maximum mask F1 (none written when it has none).
 
     Raises:
         ModelFormatError: the checkpoint is unusable, or the export fails its parity check.
-        ConfigError: a bad ``imgsz``.
+        ConfigError: a bad ``imgsz`` or ``conf``.
     """
     from skysense.core.optional import require
 
@@ -209,7 +221,8 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
     args = {"batch": batch, "dynamic": bool(dynamic), "opset": int(opset),
             "simplify": bool(simplify), "nms": None, "imgsz": list(hw),
             "half_weights": bool(half_weights)}
-    metadata = build_metadata(ckpt, cfg, hw, batch, args)
+    op_conf, conf_source = export_conf(ckpt, conf)
+    metadata = build_metadata(ckpt, cfg, hw, batch, args, op_conf)
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp")
@@ -243,4 +256,4 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
-    return ExportResult(out, report, metadata, hw)
+    return ExportResult(out, report, metadata, hw, op_conf, conf_source)

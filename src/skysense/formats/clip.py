@@ -177,6 +177,20 @@ def parse_clip_yaml(data: object, path: Path) -> ClipInfo:
     )
 
 
+def clip_time_origin_ns(clip: Clip) -> int:
+    """clip.yaml's optional ``time_origin_ns``: the recording's stamp (ns since the Unix epoch,
+    as ROS counts) of t = 0, kept by ``skysense data import-bag``; 0 when absent.
+
+    Raises:
+        DataError: the key holds something other than a whole number.
+    """
+    v = clip.info.extra.get("time_origin_ns", 0)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise DataError(f"time_origin_ns must be a whole number of ns, got {v!r}",
+                        clip.root / "clip.yaml")
+    return v
+
+
 def read_meta_csv(path: Path) -> list[dict[str, float]]:
     """Read meta.csv: required columns checked, values parsed as floats (NaN where empty/bad).
 

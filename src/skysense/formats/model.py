@@ -13,6 +13,7 @@ half-pixel difference in the padding shifts masks visibly at proto resolution (p
 from __future__ import annotations
 
 import ast
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -44,9 +45,19 @@ ULTRALYTICS_KEYS: tuple[str, ...] = (
     "description", "author", "date", "version", "license", "docs", "stride", "task", "head",
     "batch", "imgsz", "names", "args", "channels", "end2end",
 )
-#: skysense's own keys (values are JSON strings, except ``channels`` which Ultralytics shares).
-SKYSENSE_KEYS: tuple[str, ...] = ("skysense_version", "skysense_model_config",
+#: skysense's own keys (values are JSON strings, except ``channels`` which Ultralytics shares,
+#: and ``conf``, a plain number).
+SKYSENSE_KEYS: tuple[str, ...] = ("conf", "skysense_version", "skysense_model_config",
                                   "skysense_train_config", "skysense_metrics")
+#: The metadata key of the model's operating threshold (DESIGN.md, Models).
+CONF_KEY = "conf"
+#: The threshold for a file without ``conf`` (an Ultralytics export): Ultralytics' predict
+#: default (reference section 3.1).
+DEFAULT_CONF = 0.25
+#: The metric the operating threshold is taken from: the confidence where the smoothed
+#: class-mean *mask* F1 peaks on the validation split (``skysense.metrics``), because the
+#: runtime's product is the mask; the box one is ``box_conf_at_max_f1``.
+CONF_METRIC = "conf_at_max_f1"
 
 
 def input_hw(imgsz: int | tuple[int, int] | list[int]) -> tuple[int, int]:
@@ -88,6 +99,41 @@ def format_metadata(values: Mapping[str, Any]) -> dict[str, str]:
     return {str(k): (v if isinstance(v, str) else str(v)) for k, v in values.items()}
 
 
+def check_conf(value: Any, what: str = "conf", closed: bool = False) -> float:
+    """A confidence threshold as a float in (0, 1); ValueError naming ``what`` otherwise.
+
+    A model's own threshold excludes 0 (keeps every anchor) and 1 (keeps nothing); a caller's
+    may be either (``closed``), as Ultralytics allows.
+    """
+    interval = "[0, 1]" if closed else "(0, 1)"
+    problem = ValueError(f"{what} must be a number in {interval}, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, numbers.Real | str):
+        raise problem
+    try:
+        conf = float(value)
+    except ValueError:
+        raise problem from None
+    if not (0.0 <= conf <= 1.0 if closed else 0.0 < conf < 1.0):
+        raise problem
+    return conf
+
+
+def conf_from_metrics(metrics: Mapping[str, Any]) -> float | None:
+    """The operating threshold from validation metrics: the mask ``conf_at_max_f1``.
+
+    None when the metrics lack it or it is degenerate: a validation without a true positive
+    has F1 0 at every confidence, and its argmax is the curve's first point, 0.
+    """
+    conf = metrics.get(CONF_METRIC)
+    f1 = metrics.get("f1")
+    if isinstance(f1, int | float) and not f1 > 0:
+        return None
+    try:
+        return check_conf(conf)
+    except ValueError:
+        return None
+
+
 def _literal(text: str) -> Any:
     try:
         return ast.literal_eval(text)
@@ -109,6 +155,7 @@ class ModelMetadata:
         end2end: True when output0 holds final (K, 6 + 32) rows (NMS-free head or NMS in graph);
             None when the file does not say (the runtime then looks at the output shapes).
         args: the exporter's arguments (Ultralytics' ``args``), possibly empty.
+        conf: the model's operating threshold (skysense's ``conf``), or None when absent.
         raw: every metadata prop as stored (strings).
     """
 
@@ -120,6 +167,7 @@ class ModelMetadata:
     channels: int | None = None
     end2end: bool | None = None
     args: dict[str, Any] = field(default_factory=dict)
+    conf: float | None = None
     raw: dict[str, str] = field(default_factory=dict)
 
 
@@ -140,6 +188,10 @@ def parse_metadata(props: Mapping[str, str]) -> ModelMetadata:
     ``channels``/``end2end``/``head`` (reference section 2.2). ``end2end`` is also True when
     ``args['nms']`` is True (an ``nms=True`` export embeds NMS), as Ultralytics' AutoBackend
     reads it.
+
+    Raises:
+        ValueError: ``conf`` is present but not a number in (0, 1). Unlike the other keys it
+            changes what the runtime keeps, so a broken one is not silently replaced by 0.25.
     """
     raw = {str(k): str(v) for k, v in props.items()}
     names_val = _literal(raw["names"]) if "names" in raw else {}
@@ -166,6 +218,7 @@ def parse_metadata(props: Mapping[str, str]) -> ModelMetadata:
         channels=as_int("channels"),
         end2end=end2end,
         args=args,
+        conf=check_conf(raw[CONF_KEY], f"metadata {CONF_KEY!r}") if CONF_KEY in raw else None,
         raw=raw,
     )
 

@@ -23,6 +23,7 @@ CONFIG_FILE = "config.yaml"
 ITERATIONS_FILE = "iterations.csv"
 METRICS_FILE = "metrics.json"
 GRID_FILE = "grid.npz"
+SAMPLES_FILE = "samples.npz"  # per sample frame: new points, both grids (formats.samples)
 OCTOMAP_BT = "grid.bt"
 OCTOMAP_OT = "grid.ot"
 PLOTS_DIR = "plots"

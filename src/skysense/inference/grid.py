@@ -172,22 +172,20 @@ def grid2d_states(
     return state
 
 
-def write_octomap(
-    keys: np.ndarray, p: np.ndarray, cell_m: float, path_bt: str, path_ot: str | None
-) -> bool:
-    """Write a 3D grid as OctoMap files (octomap-python), ENU axes as OctoMap tools expect.
+def octree(keys: np.ndarray, p: np.ndarray, cell_m: float) -> object | None:
+    """A 3D grid as an octomap ``OcTree`` (octomap-python), ENU axes as OctoMap tools expect.
 
     Cell centres go from NED (north, east, down) to ENU (east, north, up); 300 m cells stay
-    aligned because OctoMap's voxels are multiples of the resolution as ours are. ``.bt`` keeps
-    occupied/free only; ``.ot`` keeps each cell's probability (clamping widened so it survives).
+    aligned because OctoMap's voxels are multiples of the resolution as ours are. The
+    clamping is widened so each cell's probability survives in ``.ot``.
 
     Returns:
-        True when written; False when the binding is not importable.
+        The tree; None when the binding is not importable.
     """
     try:
         import octomap
     except ImportError:
-        return False
+        return None
     tree = octomap.OcTree(float(cell_m))
     tree.setClampingThresMin(1e-3)
     tree.setClampingThresMax(1.0 - 1e-3)
@@ -196,7 +194,21 @@ def write_octomap(
         enu = np.array([c[1], c[0], -c[2]])
         tree.updateNode(enu, float(np.log(prob / (1.0 - prob))), lazy_eval=True)
     tree.updateInnerOccupancy()
-    ok = bool(tree.writeBinary(str(path_bt).encode()))
-    if path_ot is not None:
-        ok = bool(tree.write(str(path_ot).encode())) and ok
-    return ok
+    return tree
+
+
+def write_octomap(
+    keys: np.ndarray, p: np.ndarray, cell_m: float, path_bt: str, path_ot: str | None
+) -> bool:
+    """Write a 3D grid as OctoMap files (``octree``): ``.bt`` keeps occupied/free only, ``.ot``
+    each cell's probability.
+
+    Returns:
+        True when written; False when the binding is not importable.
+    """
+    tree = octree(keys, p, cell_m)
+    if tree is None:
+        return False
+    # .ot first: writeBinary turns the tree into max-likelihood (0/1) before it writes
+    ok = path_ot is None or bool(tree.write(str(path_ot).encode()))
+    return bool(tree.writeBinary(str(path_bt).encode())) and ok

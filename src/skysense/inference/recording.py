@@ -93,6 +93,20 @@ def iteration_row(
     return row
 
 
+def sample_record(up: Update, pipe: Pipeline) -> dict[str, np.ndarray]:
+    """What one sample frame adds to samples.npz (formats.samples): copies, as grids change."""
+    return {
+        "frame": np.array(up.frame),
+        "t": np.array(up.t),
+        "camera_ned": up.pose.C.copy(),
+        "points": np.asarray(up.points, float).reshape(-1, 3).copy(),
+        "keys3d": pipe.grid3d.keys.copy(),
+        "p3d": pipe.grid3d.p.copy(),
+        "keys2d": pipe.grid2d.keys.copy(),
+        "p2d": pipe.grid2d.p.copy(),
+    }
+
+
 def snapshot(pipe: Pipeline, up: Update, label: str, dist: float) -> dict[str, np.ndarray]:
     keys, p = pipe.grid3d.occupied()
     radar = pipe.radar(up.pose)
@@ -133,6 +147,8 @@ class RunRecorder:
         self.camera = clip.info.camera
         #: (label, BGR picture) of the frames where distance or time snapshots were taken
         self.views: list[tuple[str, np.ndarray]] = []
+        #: one record per sample frame (``sample_record``), for samples.npz
+        self.samples: list[dict[str, np.ndarray]] = []
         self._last_image: np.ndarray | None = None  # the latest sample frame (for the end view)
 
     def add(self, i: int, up: Update, missing: bool, image: np.ndarray | None = None) -> None:
@@ -173,6 +189,7 @@ class RunRecorder:
         )
         r = iteration_row(up, self.pipe, lo, hi, cen)
         self.rows.append(r)
+        self.samples.append(sample_record(up, self.pipe))
         self.last, self._last_image = up, image
         d = r["dist_nearest_cloud_m"]
         while self.pending and math.isfinite(d) and d <= self.pending[0]:

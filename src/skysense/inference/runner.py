@@ -21,7 +21,7 @@ import numpy as np
 
 from skysense.core.config import dump_config
 from skysense.core.errors import DataError
-from skysense.formats.clip import Clip, aside_path, write_text_atomic
+from skysense.formats.clip import Clip, aside_path, clip_time_origin_ns, write_text_atomic
 from skysense.formats.run import (
     CONFIG_FILE,
     GRID_FILE,
@@ -29,11 +29,13 @@ from skysense.formats.run import (
     METRICS_FILE,
     OCTOMAP_BT,
     OCTOMAP_OT,
+    SAMPLES_FILE,
     VIEWS_DIR,
     iterations_csv_text,
     write_metrics_json,
     write_npz_atomic,
 )
+from skysense.formats.samples import write_samples_npz
 from skysense.geometry import KNOT_MS
 from skysense.inference.config import PipelineConfig
 from skysense.inference.critical import critical_distance
@@ -171,6 +173,14 @@ def run_clip(
         out, config, rec.rows, metrics, pipe, snaps, None if rec.lo is None else (rec.lo, rec.hi)
     )
     _write_views(out / VIEWS_DIR, rec.views)
+    write_samples_npz(
+        out / SAMPLES_FILE,
+        rec.samples,
+        origin=(info.origin.lat, info.origin.lon, info.origin.alt),
+        time_origin_ns=clip_time_origin_ns(clip),
+        cell_m=config.grid.cell_m,
+        occupied=config.grid.occupied,
+    )
     return RunResult(out, metrics, rec.rows)
 
 

@@ -6,8 +6,9 @@ output shapes. The same code path serves raw heads (N, 4 + nc + 32, A), decoded 
 NMS, and end-to-end heads (N, K, 6 + 32). torch is never imported.
 
 Errors (all ``skysense.core.errors.SkysenseError``, one line each):
-    ModelFormatError: the file is missing, not ONNX, truncated, not a segmentation model, or its
-        outputs do not have the YOLOv8-seg shapes.
+    ModelFormatError: the file is missing, not ONNX, truncated, not a segmentation model, its
+        outputs do not have the YOLOv8-seg shapes, or its metadata ``conf`` is not in (0, 1).
+    ConfigError: a ``conf`` argument outside [0, 1].
     DataError: an image cannot be read or is not 8-bit.
     ShapeError: an image array has neither 2 dimensions nor 3 with 1, 3 or 4 channels.
 """
@@ -23,14 +24,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from skysense.core.errors import DataError, ModelFormatError, ShapeError
+from skysense.core.errors import ConfigError, DataError, ModelFormatError, ShapeError
 from skysense.formats.model import (
+    DEFAULT_CONF,
     INPUT_NAME,
     NUM_MASKS,
     OUTPUT_DETECTIONS,
     OUTPUT_PROTOS,
     Letterbox,
     ModelMetadata,
+    check_conf,
     letterbox,
     parse_metadata,
     scale_boxes,
@@ -62,6 +65,13 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
     return img
 
 
+def _check_arg_conf(conf: float) -> float:
+    try:
+        return check_conf(conf, "conf", closed=True)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
 def _static(dim: object) -> int | None:
     return dim if isinstance(dim, int) and dim > 0 else None
 
@@ -71,7 +81,10 @@ class Segmenter:
 
     Args:
         model_path: the ``.onnx`` file.
-        conf: keep instances scoring above this.
+        conf: keep instances scoring above this. None (the default): the model's own operating
+            threshold (metadata ``conf``, written by ``skysense export``: the validation
+            confidence of maximum mask F1), else 0.25 (Ultralytics' default) for a file
+            without it. ``conf_source`` says which one is in use.
         iou: NMS IoU threshold (raw heads only; end-to-end heads are final).
         max_det: at most this many instances per image.
         threads: onnxruntime intra-op threads (None: onnxruntime's default, all cores).
@@ -83,33 +96,54 @@ class Segmenter:
         providers: onnxruntime execution providers (default CPU).
         max_batch: images per run for graphs with a dynamic batch axis.
 
+    Attributes:
+        conf: the threshold in use.
+        conf_source: where it came from: ``"argument"``, ``"model"`` (the file's ``conf``) or
+            ``"default"`` (0.25, the file has none).
+        model_conf: the file's own ``conf``, or None.
+
     Raises:
-        ModelFormatError: see the module docstring.
+        ModelFormatError, ConfigError: see the module docstring.
 
     Example:
-        >>> seg = Segmenter("model.onnx", conf=0.25)            # doctest: +SKIP
+        >>> seg = Segmenter("model.onnx")                       # doctest: +SKIP
+        >>> seg.conf, seg.conf_source                           # doctest: +SKIP
+        (0.243, 'model')
         >>> out = seg(cv2.imread("frame.png"))                  # doctest: +SKIP
-        >>> out.cloud_mask.shape == out.masks.shape[1:]         # doctest: +SKIP
+        >>> strict = seg(cv2.imread("frame.png"), conf=0.5)     # doctest: +SKIP
     """
 
-    def __init__(self, model_path: str | os.PathLike, conf: float = 0.25, iou: float = 0.7,
+    def __init__(self, model_path: str | os.PathLike, conf: float | None = None, iou: float = 0.7,
                  max_det: int = 300, threads: int | None = None, agnostic: bool = False,
                  multi_label: bool = False, classes: Sequence[int] | None = None,
                  imgsz: int | tuple[int, int] | None = None,
                  providers: Sequence[str] | None = None, max_batch: int = 16) -> None:
         self.path = Path(model_path)
-        self.conf, self.iou, self.max_det = float(conf), float(iou), int(max_det)
+        self.iou, self.max_det = float(iou), int(max_det)
         self.agnostic, self.multi_label = bool(agnostic), bool(multi_label)
         self.classes = None if classes is None else tuple(int(c) for c in classes)
         self.max_batch = max(1, int(max_batch))
         self._session = self._open(threads, providers)
-        self.metadata: ModelMetadata = parse_metadata(
-            self._session.get_modelmeta().custom_metadata_map)
+        try:
+            self.metadata: ModelMetadata = parse_metadata(
+                self._session.get_modelmeta().custom_metadata_map)
+        except ValueError as exc:  # a present but broken ``conf``
+            raise ModelFormatError(str(exc), self.path) from None
+        self.model_conf = self.metadata.conf
+        self.conf, self.conf_source = self._operating_conf(conf)
         self._inspect(imgsz)
         self._told: set[str] = set()
 
     # ------------------------------------------------------------------------------------------
     # loading
+
+    def _operating_conf(self, conf: float | None) -> tuple[float, str]:
+        """The threshold to use and where it came from (DESIGN.md, Models)."""
+        if conf is not None:
+            return _check_arg_conf(conf), "argument"
+        if self.model_conf is not None:
+            return self.model_conf, "model"
+        return DEFAULT_CONF, "default"
 
     def _open(self, threads: int | None, providers: Sequence[str] | None):
         import onnxruntime as ort
@@ -199,6 +233,13 @@ class Segmenter:
         return ranked[0] if len(ranked) == 1 else None
 
     @property
+    def conf_note(self) -> str:
+        """The threshold in use and its origin, for a command's output."""
+        origin = {"argument": "given", "model": "the model's own",
+                  "default": "default; the model has no conf"}[self.conf_source]
+        return f"conf {self.conf:.3g} ({origin})"
+
+    @property
     def nc(self) -> int:
         """Number of classes (from the metadata names, else from the output shape)."""
         return len(self.names)
@@ -206,29 +247,35 @@ class Segmenter:
     # ------------------------------------------------------------------------------------------
     # running
 
-    def __call__(self, image: ImageLike | Sequence[ImageLike]) -> Segmentation | list[Segmentation]:
-        """Segment one image (HxW or HxWxC uint8 BGR, or a path), or a list of them."""
+    def __call__(self, image: ImageLike | Sequence[ImageLike],
+                 conf: float | None = None) -> Segmentation | list[Segmentation]:
+        """Segment one image (HxW or HxWxC uint8 BGR, or a path), or a list of them.
+
+        ``conf`` overrides the threshold for this call only (None: ``self.conf``).
+        """
         if isinstance(image, list | tuple):
-            return self.predict_batch(image)
-        return self.predict_batch([image])[0]
+            return self.predict_batch(image, conf)
+        return self.predict_batch([image], conf)[0]
 
-    def predict(self, image: ImageLike) -> Segmentation:
+    def predict(self, image: ImageLike, conf: float | None = None) -> Segmentation:
         """Segment one image; see :meth:`__call__`."""
-        return self.predict_batch([image])[0]
+        return self.predict_batch([image], conf)[0]
 
-    def predict_batch(self, images: Sequence[ImageLike]) -> list[Segmentation]:
+    def predict_batch(self, images: Sequence[ImageLike],
+                      conf: float | None = None) -> list[Segmentation]:
         """Segment several images in batches (static-batch graphs get zero-padded batches).
 
         Timing per result: its own ``preprocess`` and ``postprocess``; ``inference`` is the
-        batch's run time divided by the images in it.
+        batch's run time divided by the images in it. ``conf``: as in :meth:`__call__`.
         """
+        conf = self.conf if conf is None else _check_arg_conf(conf)
         results: list[Segmentation] = []
         step = self.batch or self.max_batch
         for s in range(0, len(images), step):
-            results.extend(self._run_chunk(list(images[s:s + step])))
+            results.extend(self._run_chunk(list(images[s:s + step]), conf))
         return results
 
-    def _run_chunk(self, images: list[ImageLike]) -> list[Segmentation]:
+    def _run_chunk(self, images: list[ImageLike], conf: float) -> list[Segmentation]:
         tensors, boxes, pre_ms = [], [], []
         for im in images:
             ti = time.perf_counter()
@@ -250,7 +297,7 @@ class Segmenter:
         out = []
         for i, lb in enumerate(boxes):
             tp = time.perf_counter()
-            seg = self.postprocess(det_out[i], proto_out[i], lb)
+            seg = self.postprocess(det_out[i], proto_out[i], lb, conf)
             seg.timing_ms = {"preprocess": pre_ms[i], "inference": infer_ms,
                              "postprocess": (time.perf_counter() - tp) * 1e3}
             seg.timing_ms["total"] = sum(seg.timing_ms.values())
@@ -309,16 +356,18 @@ class Segmenter:
         x = np.ascontiguousarray(boxed.transpose(2, 0, 1)).astype(np.float32) / np.float32(255)
         return x.astype(self._input_dtype, copy=False), lb
 
-    def decode(self, det: np.ndarray) -> Detections:
+    def decode(self, det: np.ndarray, conf: float | None = None) -> Detections:
         """One image's output0 rows -> detections in network-input pixels."""
+        conf = self.conf if conf is None else conf
         if self.end2end:
-            return decode_end2end(det, self.conf, self.max_det, self.classes)
-        return decode_raw(det, self.nc, self.conf, self.iou, self.max_det, self.agnostic,
+            return decode_end2end(det, conf, self.max_det, self.classes)
+        return decode_raw(det, self.nc, conf, self.iou, self.max_det, self.agnostic,
                           self.multi_label, self.classes)
 
-    def postprocess(self, det: np.ndarray, protos: np.ndarray, lb: Letterbox) -> Segmentation:
+    def postprocess(self, det: np.ndarray, protos: np.ndarray, lb: Letterbox,
+                    conf: float | None = None) -> Segmentation:
         """One image's outputs -> instances in original-image pixels (empty masks dropped)."""
-        d = self.decode(det)
+        d = self.decode(det, conf)
         boxes = scale_boxes(d.boxes, lb)
         masks = assemble_masks(protos, d.coeffs, boxes, lb)
         keep = masks.any(axis=(1, 2))

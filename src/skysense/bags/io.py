@@ -1,0 +1,128 @@
+"""Opening bags for reading and writing them aside, with skysense's own metadata.
+
+A bag is written as a rosbag2 folder (metadata.yaml and one sqlite3 or MCAP file) under a
+hidden name next to its target (``formats.clip.aside_path``) and renamed into place when it
+is complete, so no reader and no ``ros2 bag play`` ever sees half a bag. What a clip holds
+and ROS has no message for (origin, lever arm, truth, the conventions used) travels as YAML
+in the bag's ``custom_data`` under ``skysense``, so clip → bag → clip loses nothing.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from skysense.core.errors import DataError
+from skysense.formats.clip import aside_path
+
+META_KEY = "skysense"
+BAG_FORMAT = "skysense-bag/1"
+STORAGES = ("sqlite3", "mcap")
+
+
+def open_bag(path: Path, typestore: Any) -> Any:
+    """An open rosbags AnyReader on a rosbag2 folder, a .db3 / .mcap file or a ROS 1 .bag.
+
+    Args:
+        typestore: used for bags that carry no message definitions (older sqlite3 bags).
+
+    Raises:
+        DataError: missing, or not a bag rosbags can read.
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(path)
+    if not path.exists():
+        raise DataError("bag not found", path)
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        raise DataError("not a rosbag2 folder (no metadata.yaml)", path)
+    try:
+        reader = AnyReader([path], default_typestore=typestore)
+        reader.open()
+    except (AnyReaderError, FileNotFoundError, OSError, ValueError, KeyError) as exc:
+        raise DataError(f"not a readable ROS bag ({exc})", path) from exc
+    return reader
+
+
+def skysense_metadata(reader: Any) -> dict:
+    """The ``skysense`` block a skysense export left in the bag's custom_data ({} if none)."""
+    for sub in getattr(reader, "readers", []):
+        meta = getattr(getattr(sub, "storage", None), "metadata", None)
+        custom = getattr(meta, "custom", None) or {}
+        if META_KEY in custom:
+            try:
+                data = yaml.safe_load(custom[META_KEY])
+            except yaml.YAMLError:
+                return {}
+            return data if isinstance(data, dict) and data.get("format") == BAG_FORMAT else {}
+    return {}
+
+
+@contextmanager
+def bag_writer(out: Path, storage: str = "sqlite3", replace: bool = False) -> Iterator[Any]:
+    """A rosbags Writer on a hidden folder next to ``out``, renamed to ``out`` on success.
+
+    Args:
+        out: the bag folder to create.
+        storage: ``sqlite3`` (every ROS 2 distribution reads it) or ``mcap``.
+        replace: an existing bag at ``out`` (a folder with metadata.yaml) is replaced;
+            anything else there is refused either way.
+
+    Raises:
+        DataError: ``out`` exists (and may not or cannot be replaced).
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    out = Path(out)
+    check_bag_target(out, replace)
+    if storage not in STORAGES:
+        raise DataError(f"storage must be one of {STORAGES}, got {storage!r}", out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # the writer names its storage file after its folder: stage as ASIDE/NAME, not as ASIDE
+    aside = aside_path(out, ".partial")
+    aside.mkdir()
+    tmp = aside / out.name
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    writer = Writer(tmp, version=Writer.VERSION_LATEST, storage_plugin=plugin)
+    try:
+        writer.open()
+        yield writer
+        writer.close()
+        check_bag_target(out, replace)
+        old = aside / ".old"
+        if out.exists():
+            os.replace(out, old)
+        os.replace(tmp, out)
+    except BaseException:
+        writer.abort()
+        raise
+    finally:
+        shutil.rmtree(aside, ignore_errors=True)
+
+
+def check_bag_target(out: Path, replace: bool) -> None:
+    """Refuse to write a bag where one exists (unless ``replace``) or something else lies.
+
+    Raises:
+        DataError: naming ``out`` and what to do.
+    """
+    out = Path(out)
+    if not out.exists():
+        return
+    if not replace:
+        raise DataError("exists already; choose another --out or remove it first", out)
+    if not (out.is_dir() and (out / "metadata.yaml").is_file()):
+        raise DataError("exists and is not a rosbag2 folder; choose another path", out)
+
+
+def write_metadata(writer: Any, block: dict) -> None:
+    """Store ``block`` (plain YAML data) as the bag's ``skysense`` custom_data."""
+    writer.set_custom_data(
+        META_KEY, yaml.safe_dump({"format": BAG_FORMAT, **block}, sort_keys=False)
+    )
