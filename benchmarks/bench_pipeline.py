@@ -12,7 +12,9 @@ bars of issue 6 (real time everywhere; default.yaml at 200 m: >= 90 % inside bel
 the first inside cell beyond 10 km).
 
 ``--ablate`` also runs default.yaml with each improvement flipped in turn (truth masks, at
-``--ablate-baselines``), which is how the switches in default.yaml were chosen.
+``--ablate-baselines``), which is how the switches in default.yaml were chosen; the mask hold
+(``filters.mask_hold_frames``) acts only on a segmenter's masks, so with ``--model`` its
+ablation also runs with the model.
 
 The full run renders about 10,700 frames (70 kt: ~4,200 per clip; 250 kt: ~1,200; each clean
 and noisy) at 10 fps, hours on a 2-core machine; clips are reused from ``OUT/clips``.
@@ -45,18 +47,23 @@ IMPROVEMENTS = {
     "merge_duplicates": ("filters.merge_duplicates_px", 2.0, 0.0),
     "decay_visible_only": ("grid.decay_visible_only", True, False),
     "free_occluded_2d": ("grid.free_occluded_2d", True, False),
+    "mask_hold": ("filters.mask_hold_frames", 2, 0),
 }
+#: improvements that act only on a segmenter's masks: with --model their ablation runs with
+#: the model too (with the clip's true masks they must merely cost nothing).
+MODEL_ABLATIONS = {"mask_hold"}
 
 
-def ablations() -> list[tuple[str, dict]]:
+def ablations() -> list[tuple[str, str, dict]]:
     """default.yaml with each improvement flipped: off where default.yaml has it on, and on
-    where default.yaml left it off (so both decisions are measured)."""
+    where default.yaml left it off (so both decisions are measured). (name, label, overrides)."""
     base = yaml.safe_load((ROOT / "configs" / "pipeline" / "default.yaml").read_text())
     out = []
     for name, (dotted, on, off) in IMPROVEMENTS.items():
         sect, key = dotted.split(".")
         is_on = base[sect][key] != off
-        out.append((f"default {'−' if is_on else '+'} {name}", {dotted: off if is_on else on}))
+        label = f"default {'−' if is_on else '+'} {name}"
+        out.append((name, label, {dotted: off if is_on else on}))
     return out
 
 
@@ -279,22 +286,27 @@ def main(argv: list[str] | None = None) -> int:
             if not args.ablate:
                 continue
             for baseline in (float(b) for b in args.ablate_baselines.split(",")):
-                for label, ov in ablations():
-                    tag = label.replace(" ", "").replace("−", "-no-").replace("+", "-with-")
-                    name = f"{tag}_{speed:.0f}kt_{baseline:.0f}m_truth{'_noisy' if noisy else ''}"
-                    print("run", name, flush=True)
-                    m = run_one(clip, out / "runs" / name, "default", baseline, "truth", None, ov)
-                    results.append(
-                        {
-                            "label": label,
-                            "speed": speed,
-                            "baseline": baseline,
-                            "masks": "truth",
-                            "noisy": noisy,
-                            "metrics": m,
-                        }
-                    )
-                    print(table_row(results[-1]), flush=True)
+                for imp, label, ov in ablations():
+                    with_model = args.model and imp in MODEL_ABLATIONS and not noisy
+                    for masks in ("truth", "model") if with_model else ("truth",):
+                        tag = label.replace(" ", "").replace("−", "-no-").replace("+", "-with-")
+                        name = f"{tag}_{speed:.0f}kt_{baseline:.0f}m_{masks}"
+                        name += "_noisy" if noisy else ""
+                        print("run", name, flush=True)
+                        m = run_one(
+                            clip, out / "runs" / name, "default", baseline, masks, args.model, ov
+                        )
+                        results.append(
+                            {
+                                "label": label,
+                                "speed": speed,
+                                "baseline": baseline,
+                                "masks": masks,
+                                "noisy": noisy,
+                                "metrics": m,
+                            }
+                        )
+                        print(table_row(results[-1]), flush=True)
     sep = "|" + "---|" * (HEADER.count("|") - 1)
     text = "\n".join([HEADER, sep, *(table_row(r) for r in results)])
     bars = check_bars(results)

@@ -25,6 +25,17 @@ filters:
   # ON: duplicates across parallel tracks merged. Off at 50 m: outliers > 1 km 12 % (vs 0 %),
   # inside < 7 km 98.4 % (vs 99.5 %), and 3x the iteration time (no longer real time).
   merge_duplicates_px: 2.0
+  # ON: a cloud region of the previous sample frame that lost >= 30 % of its area in the new
+  # mask is warped forward by the tracked motion and kept for the contour filter, at most 2
+  # frames in a row; new tracks start only in the fresh mask. paper-approach, 250 kt: with
+  # true masks a no-op at 50 and 200 m; with the shipped n model the same figures (its mask
+  # vanishes from 2.4 km: held 2 frames, +4 cells, all inside, at 50 m). With the mask
+  # withheld in every third sample frame, 50 m: off, first inside 4.6 km (vs 14.7 km) and
+  # 0-12 % of the occupied cells per 1 km bin; on, 14.7 km and 83-99 % (inside < 7 km
+  # 99.85 % vs 99.86 %). At 200 m: off 10.6 km, 0-4 %; on 14.3 km (as clean), 83-100 %.
+  # Costs about 5 ms per 800x600 sample frame.
+  mask_hold_frames: 2
+  mask_hold_min_loss: 0.3
 triangulation:
   # OFF: absolute poses for every view. The paper's poses relative to the initial frame are
   # the same projective geometry in float64; the benchmark showed identical figures.

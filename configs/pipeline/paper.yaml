@@ -23,6 +23,8 @@ filters:
   ransac: true
   ransac_px: 10.0               # 20 for flight data
   merge_duplicates_px: 0.0      # the paper keeps duplicates across parallel tracks
+  mask_hold_frames: 0           # the contour filter uses the latest mask alone
+  mask_hold_min_loss: 0.3
 triangulation:
   absolute_poses: false         # poses relative to the initial frame, as the paper
   refine: true

@@ -62,6 +62,8 @@ ITERATION_COLUMNS = (
     # beyond DESIGN.md's list: the improvements' own counters and the track count
     "lost_duplicate",
     "held_angle",
+    "held_mask_px",
+    "kept_by_mask_hold",
     "tracks",
     "occupied_cells_2d",
     "north_m",

@@ -91,6 +91,20 @@ class FiltersConfig:
     ransac_px: float = 10.0
     #: > 0 merges features of different tracks that lie within this many pixels (DESIGN.md extra).
     merge_duplicates_px: float = 0.0
+    #: > 0: where a cloud of the previous sample frame lost area in the new mask, the contour
+    #: filter also keeps its warped previous mask, for at most this many frames in a row
+    #: (``mask_memory``; a segmenter's mask that flickers no longer empties the tracks).
+    mask_hold_frames: int = 0
+    #: the share of a previous cloud region's area that must be missing to carry it.
+    mask_hold_min_loss: float = 0.3
+
+    def __post_init__(self) -> None:
+        hold, loss = self.mask_hold_frames, self.mask_hold_min_loss
+        if not 0 <= hold <= 254 or not 0 < loss <= 1:  # ages are uint8, 255 is "no cloud"
+            raise ConfigError(
+                "filters.mask_hold_frames must be in 0 … 254 and filters.mask_hold_min_loss "
+                f"in (0, 1]; got {hold} and {loss}"
+            )
 
 
 @dataclass(frozen=True)

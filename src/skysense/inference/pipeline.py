@@ -4,9 +4,10 @@ pipeline").
 ``Pipeline.step(image, meta)`` takes one frame and its meta.csv row, as a clip reader, a live
 camera or a ROS 2 node delivers them, and returns an ``Update``: counts per stage, this
 iteration's points, the grids and timings. It composes the pure stage functions of
-``features``, ``tracks``, ``filters``, ``triangulation``, ``plausibility`` and ``grid`` and does
-no I/O and no plotting. Between sample frames a step only computes the pose; callers may ask
-``wants_frame(meta)`` first and skip decoding images the pipeline will not look at.
+``features``, ``tracks``, ``filters`` (the contour filter's mask from ``mask_memory``),
+``triangulation``, ``plausibility`` and ``grid``, and does no I/O and no plotting. Between
+sample frames a step only computes the pose; callers may ask ``wants_frame(meta)`` first and
+skip decoding images the pipeline will not look at.
 """
 
 from __future__ import annotations
@@ -26,9 +27,10 @@ from skysense.inference.config import PipelineConfig
 from skysense.inference.features import detect_features, to_gray
 from skysense.inference.filters import cluster_filter, contour_filter, homography_filter
 from skysense.inference.grid import OccupancyGrid, grid2d_states
+from skysense.inference.mask_memory import MaskMemory
 from skysense.inference.plausibility import check_points
 from skysense.inference.result import Segmentation
-from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks
+from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks, stack_last
 from skysense.inference.triangulation import (
     air_mass_poses,
     refine_points,
@@ -46,6 +48,8 @@ COUNT_KEYS = (
     "segmented_px",
     "lost_untrackable",
     "lost_contour",
+    "held_mask_px",
+    "kept_by_mask_hold",
     "lost_duplicate",
     "lost_ransac",
     "lost_reprojection",
@@ -136,6 +140,7 @@ class Pipeline:
         self._n_samples = 0
         self._next_track_id = 0
         self._pose_cache: tuple[tuple[float, float], Pose | None] | None = None
+        self.mask_memory = MaskMemory(config.filters, camera.K)
 
     # --- pose and sampling -------------------------------------------------------------
 
@@ -231,17 +236,19 @@ class Pipeline:
         self, gray: np.ndarray, mask: np.ndarray, pose: Pose, t: float, c: dict[str, int]
     ) -> np.ndarray:
         """Stage 3b–4: follow the tracks into this sample frame and apply the 2D filters."""
-        live = [tr for tr in self.tracks if tr.n_features > 0]
-        if not live or self._prev_gray is None:
-            return np.zeros((0, 2), np.float32)
         cfg = self.config
-        prev = np.concatenate([tr.last for tr in live])
-        owner = np.concatenate([np.full(tr.n_features, tr.track_id) for tr in live])
-        new, ok = lk_follow(self._prev_gray, gray, prev, cfg.tracking)
+        live = [tr for tr in self.tracks if tr.n_features > 0 and self._prev_gray is not None]
+        prev, owner = stack_last(live)  # empty without tracks: the mask memory sees every frame
+        new, ok = lk_follow(self._prev_gray if live else gray, gray, prev, cfg.tracking)
         c["lost_untrackable"] += int((~ok).sum())
         if cfg.filters.contour:
-            inside = contour_filter(new, mask)
+            held = self.mask_memory.contour_mask(
+                mask, prev[ok], new[ok], pose.R_nc, self._n_samples
+            )
+            inside = contour_filter(new, held)
             c["lost_contour"] += int((ok & ~inside).sum())
+            c["held_mask_px"] = int(np.count_nonzero(held & ~mask))
+            c["kept_by_mask_hold"] += int((ok & inside & ~contour_filter(new, mask)).sum())
             ok &= inside
         if cfg.filters.merge_duplicates_px > 0 and ok.any():
             idx = np.flatnonzero(ok)

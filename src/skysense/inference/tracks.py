@@ -70,6 +70,13 @@ class Track:
         self.times.append(float(t))
 
 
+def stack_last(tracks: list[Track]) -> tuple[np.ndarray, np.ndarray]:
+    """The tracks' latest positions pooled, (N, 2) float32, and each one's track id (N,)."""
+    pts = [np.zeros((0, 2), np.float32), *(t.last for t in tracks)]
+    owner = [np.zeros(0, np.int64), *(np.full(t.n_features, t.track_id) for t in tracks)]
+    return np.concatenate(pts), np.concatenate(owner)
+
+
 def lk_follow(
     prev_gray: np.ndarray, cur_gray: np.ndarray, points: np.ndarray, cfg: TrackingConfig
 ) -> tuple[np.ndarray, np.ndarray]:
