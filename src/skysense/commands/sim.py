@@ -14,7 +14,9 @@ def sim() -> None:
     \b
     Examples:
       skysense sim dataset --out synth --n 200 --size 640x480 --seed 1
+      skysense sim dataset --out wide --n 1300 --size 640x480 --styles all
       skysense sim clip --scenario paper-approach --speed-kt 250 --out clip250
+      skysense sim styles
     """
 
 
@@ -42,6 +44,25 @@ def sim() -> None:
 @click.option(
     "--workers", default=None, type=click.IntRange(1), help="Processes [default: all cores]."
 )
+@click.option(
+    "--styles",
+    default=None,
+    metavar="NAMES",
+    help="Comma-separated styles or groups the images are drawn from, or 'all' (list: "
+    "skysense sim styles) [default: cumulus, the original look; with --hold-out: all].",
+)
+@click.option(
+    "--val-styles",
+    default=None,
+    metavar="NAMES",
+    help="Styles for the val split only [default: those of --styles].",
+)
+@click.option(
+    "--hold-out",
+    default=None,
+    metavar="NAME",
+    help="Leave-one-style-out: train on --styles without NAME, validate on NAME alone.",
+)
 def dataset_cmd(
     out: str,
     n: int,
@@ -50,21 +71,34 @@ def dataset_cmd(
     val_frac: float,
     channels: int,
     workers: int | None,
+    styles: str | None,
+    val_styles: str | None,
+    hold_out: str | None,
 ) -> None:
     """Render random airborne stills with exact masks, in the MLAD-C layout.
 
     Writes OUT/{train,val}/{images,labels,masks} and OUT/dataset.yaml: YOLO segmentation
     polygons (normalised) traced from each cloud's instance mask, and 0/255 masks of the
     same clouds. The folder is written aside and moved into place when complete; an
-    earlier dataset at OUT is replaced.
+    earlier dataset at OUT is replaced. OUT/styles.csv records each image's style, ground
+    and effects. Without --styles the images are exactly those of the original renderer.
 
     \b
     Examples:
       skysense sim dataset --out synth --n 40 --size 640x480 --seed 1
       skysense sim dataset --out synth-ir --n 200 --channels 1 --seed 2
+      skysense sim dataset --out wide --n 1300 --styles all --seed 1
+      skysense sim dataset --out rough --n 200 --styles clouds,sea,snow,sensor
+      skysense sim dataset --out loso-towering --n 1300 --hold-out towering
+      skysense sim dataset --out xval --n 400 --styles cumulus,puffy --val-styles backlit
     """
     from skysense.sim import render_dataset
+    from skysense.sim.styles import hold_out as split_styles
 
+    if hold_out is not None:
+        if val_styles is not None:
+            raise click.UsageError("--hold-out and --val-styles exclude each other")
+        styles, val_styles = split_styles(styles or "all", hold_out)
     summary = render_dataset(
         out,
         n,
@@ -74,11 +108,30 @@ def dataset_cmd(
         channels=channels,
         workers=workers,
         progress=_bar("images"),
+        styles=styles,
+        val_styles=val_styles,
     )
     click.echo(
         f"wrote {summary.train} train + {summary.val} val images, {summary.instances} cloud "
         f"polygons to {summary.root}"
     )
+
+
+@sim.command("styles")
+def styles_cmd() -> None:
+    """List the styles, grounds, effects and groups that --styles accepts.
+
+    Each image gets one cloud style and one ground (balanced over those selected in its
+    split) and each selected sensor effect with probability 0.35 (sun and roll: always).
+
+    \b
+    Examples:
+      skysense sim styles
+    """
+    from skysense.sim.styles import describe_styles
+
+    for line in describe_styles():
+        click.echo(line)
 
 
 @sim.command("clip")

@@ -22,22 +22,28 @@ from skysense.sim.dataset import (
 from skysense.sim.render import CLOUD_ALPHA, RenderResult, render
 from skysense.sim.sampling import View, WorldConfig, sample_world, scenario_world
 from skysense.sim.scenario import CloudSpec, Scenario, load_scenario, scenario_frame_times
+from skysense.sim.styles import STYLE_INFO, Recipe, StyleSet, hold_out, parse_styles
 from skysense.sim.world import World
 
 __all__ = [
     "CLASS_NAMES",
     "CLOUD_ALPHA",
     "MIN_AREA_PX",
+    "STYLE_INFO",
     "ClipSummary",
     "CloudSpec",
     "DatasetSummary",
+    "Recipe",
     "RenderResult",
     "Scenario",
+    "StyleSet",
     "View",
     "World",
     "WorldConfig",
+    "hold_out",
     "load_scenario",
     "meta_rows",
+    "parse_styles",
     "render",
     "render_clip",
     "render_dataset",

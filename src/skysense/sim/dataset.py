@@ -1,7 +1,11 @@
 """Still datasets in the MLAD-C layout: random worlds, random airborne poses, exact labels.
 
-Sample i is drawn from ``np.random.default_rng([seed, i])`` alone, so a dataset is the same
-whichever number of processes renders it, and two runs with one seed give identical files.
+Sample i is drawn from ``np.random.default_rng([seed, i])`` and its recipe alone (the style
+components draw from their own streams ``[seed, i, k]``), so a dataset is the same whichever
+number of processes renders it, and two runs with one seed give identical files. The recipe of
+each image (``styles.plan_recipes``) is fixed before rendering; ``styles.csv`` records it with
+what was drawn (docs/formats.md).
+
 The mask of an image is its rendered cloud mask without regions smaller than
 ``MIN_AREA_PX``; the polygons are traced from each cloud's instance mask with the same
 minimum area, so labels and masks describe the same clouds.
@@ -9,6 +13,9 @@ minimum area, so labels and masks describe the same clouds.
 
 from __future__ import annotations
 
+import csv
+import dataclasses
+import io
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,14 +26,31 @@ import numpy as np
 from skysense.core.errors import ConfigError
 from skysense.datasets.polygons import mask_to_polygons
 from skysense.datasets.writers import write_dataset_yaml, write_sample
-from skysense.geometry import Camera
+from skysense.geometry import Camera, Pose
+from skysense.sim.grounds import make_ground
 from skysense.sim.parallel import Progress, move_into_place, parallel_map, staging_dir
 from skysense.sim.render import RenderResult, render
-from skysense.sim.sampling import View, WorldConfig, random_view_pose, sample_world
+from skysense.sim.sampling import View, WorldConfig, random_view_pose
+from skysense.sim.sensor import apply_sensor, sample_sensor
+from skysense.sim.styles import Recipe, StyleSet, parse_styles, plan_recipes
+from skysense.sim.stylesample import horizon_roll_deg, style_world, sun_angle_deg, whole_sky_sun
 
 #: connected cloud regions smaller than this (px²) are neither labelled nor masked
 MIN_AREA_PX = 16
 CLASS_NAMES = ("cloud",)
+#: the columns of styles.csv, one row per image (docs/formats.md)
+STYLE_COLUMNS = (
+    "stem",
+    "split",
+    "style",
+    "ground",
+    "effects",
+    "sun_elevation_deg",
+    "sun_angle_deg",
+    "roll_deg",
+)
+#: stream numbers of the style components: [seed, index, stream]
+_ROLL, _SUN, _GROUND, _SENSOR = 1, 2, 3, 4
 
 
 @dataclass(frozen=True)
@@ -40,19 +64,54 @@ class DatasetSummary:
 
 
 def sample_still(
-    seed: int, index: int, size: tuple[int, int], channels: int = 3, cfg: WorldConfig | None = None
+    seed: int,
+    index: int,
+    size: tuple[int, int],
+    channels: int = 3,
+    cfg: WorldConfig | None = None,
+    recipe: Recipe | None = None,
 ) -> tuple[RenderResult, dict]:
-    """Render still ``index`` of the dataset with ``seed``: random camera, pose and world."""
+    """Render still ``index`` of the dataset with ``seed``: random camera, pose and world.
+
+    The default recipe (cumulus over farmland, no effects) draws and renders exactly what
+    this function did before styles existed. Each component draws from its own stream, so
+    e.g. adding ``noise`` to a selection leaves the scene of every image as it was.
+
+    Returns:
+        the render (image after sensor effects; mask, instances and alpha as rendered) and
+        what was drawn: camera and pose angles, ``style``, ``ground``, ``effects`` (those
+        applied: scene ones first), ``sun_elevation_deg``, ``sun_angle_deg``.
+    """
+    recipe = recipe or Recipe()
     rng = np.random.default_rng([seed, index])
     w, h = size
     hfov = rng.uniform(40.0, 75.0)
     camera = Camera.from_fov(w, h, hfov)
     pose, alt_agl, angles = random_view_pose(rng, camera)
-    world = sample_world(rng, cfg or WorldConfig(), View(camera, pose, ground_d=alt_agl))
-    return render(world, camera, pose, 0.0, channels=channels), {
+    if "roll" in recipe.effects:
+        angles["gimbal_roll"] = horizon_roll_deg(np.random.default_rng([seed, index, _ROLL]))
+        pose = Pose.from_attitude(np.zeros(3), **angles)
+    world = style_world(recipe.cloud, rng, cfg or WorldConfig(), View(camera, pose, alt_agl))
+    scene = ["roll"] if "roll" in recipe.effects else []
+    if "sun" in recipe.effects and recipe.cloud != "backlit":  # backlit is its light
+        sun = whole_sky_sun(np.random.default_rng([seed, index, _SUN]), pose)
+        world = dataclasses.replace(world, lighting=sun)
+        scene.insert(0, "sun")
+    if recipe.ground != "farmland":
+        ground = make_ground(np.random.default_rng([seed, index, _GROUND]), recipe.ground, alt_agl)
+        world = dataclasses.replace(world, terrain=ground)
+    result = render(world, camera, pose, 0.0, channels=channels)
+    params, applied = sample_sensor(np.random.default_rng([seed, index, _SENSOR]), recipe.effects)
+    result.image = apply_sensor(result.image, params)
+    return result, {
         "hfov": hfov,
         "alt_agl": alt_agl,
         **angles,
+        "style": recipe.cloud,
+        "ground": recipe.ground,
+        "effects": (*scene, *applied),
+        "sun_elevation_deg": world.lighting.sun_elevation_deg,
+        "sun_angle_deg": sun_angle_deg(world.lighting, pose),
     }
 
 
@@ -87,14 +146,32 @@ def _init_worker(tmp: str, seed: int, size: tuple[int, int], channels: int) -> N
     _STATE.update(tmp=Path(tmp), seed=seed, size=size, channels=channels)
 
 
-def _write_still(job: tuple[int, str]) -> int:
-    index, split = job
-    r, _ = sample_still(_STATE["seed"], index, _STATE["size"], _STATE["channels"])
+def _write_still(job: tuple[int, str, Recipe]) -> tuple[int, dict]:
+    index, split, recipe = job
+    r, info = sample_still(_STATE["seed"], index, _STATE["size"], _STATE["channels"], recipe=recipe)
     polygons, mask = labels_from_instances(r.instances)
-    write_sample(
-        _STATE["tmp"] / split, f"{index:06d}", r.image, [0] * len(polygons), polygons, mask
-    )
-    return len(polygons)
+    stem = f"{index:06d}"
+    write_sample(_STATE["tmp"] / split, stem, r.image, [0] * len(polygons), polygons, mask)
+    row = {
+        "stem": stem,
+        "split": split,
+        "style": info["style"],
+        "ground": info["ground"],
+        "effects": "+".join(info["effects"]),
+        "sun_elevation_deg": f"{info['sun_elevation_deg']:.2f}",
+        "sun_angle_deg": f"{info['sun_angle_deg']:.2f}",
+        "roll_deg": f"{info['gimbal_roll']:.2f}",
+    }
+    return len(polygons), row
+
+
+def styles_csv_text(rows: list[dict]) -> str:
+    """styles.csv: a header of STYLE_COLUMNS and one row per image, in stem order."""
+    buf = io.StringIO()
+    wr = csv.DictWriter(buf, fieldnames=list(STYLE_COLUMNS), lineterminator="\n")
+    wr.writeheader()
+    wr.writerows(rows)
+    return buf.getvalue()
 
 
 def split_indices(n: int, val_frac: float, seed: int) -> list[str]:
@@ -116,8 +193,12 @@ def render_dataset(
     channels: int = 3,
     workers: int | None = None,
     progress: Progress | None = None,
+    styles: StyleSet | str | None = None,
+    val_styles: StyleSet | str | None = None,
 ) -> DatasetSummary:
     """Render n random stills into ``out`` in the MLAD-C layout with ``dataset.yaml``.
+
+    ``styles.csv`` beside ``dataset.yaml`` records each image's style, ground and effects.
 
     Args:
         out: the dataset root (written aside, moved into place when complete).
@@ -128,6 +209,11 @@ def render_dataset(
         channels: 3 (BGR colour) or 1 (grayscale, infrared-like).
         workers: processes (None: all cores).
         progress: optional progress wrapper.
+        styles: what train images (and val images, unless ``val_styles``) are drawn from:
+            a StyleSet or a ``--styles`` string (``styles.STYLE_INFO``); None: ``cumulus``,
+            the original look, image for image.
+        val_styles: what val images are drawn from (None: ``styles``); with
+            ``styles.hold_out`` this makes a leave-one-style-out dataset.
     """
     if n < 1:
         raise ConfigError(f"--n must be at least 1, got {n}")
@@ -137,17 +223,20 @@ def render_dataset(
         raise ConfigError(f"--channels must be 1 or 3, got {channels}")
     if size[0] < 32 or size[1] < 32:
         raise ConfigError(f"--size must be at least 32x32, got {size[0]}x{size[1]}")
+    train_sel = parse_styles(styles)
+    val_sel = train_sel if val_styles is None else parse_styles(val_styles, "--val-styles")
     out = Path(out)
     tmp = staging_dir(out, "dataset.yaml")
     try:
         splits = split_indices(n, val_frac, seed)
+        recipes = plan_recipes(splits, train_sel, val_sel, seed)
         for split in ("train", "val"):
             for sub in ("images", "labels", "masks"):
                 (tmp / split / sub).mkdir(parents=True)
-        counts = list(
+        results = list(
             parallel_map(
                 _write_still,
-                list(enumerate(splits)),
+                list(zip(range(n), splits, recipes, strict=True)),
                 workers,
                 _init_worker,
                 (str(tmp), seed, tuple(size), channels),
@@ -156,9 +245,10 @@ def render_dataset(
             )
         )
         write_dataset_yaml(tmp, list(CLASS_NAMES), channels=channels)
+        (tmp / "styles.csv").write_text(styles_csv_text([r for _, r in results]), "utf-8")
         move_into_place(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     n_val = splits.count("val")
-    return DatasetSummary(out, n - n_val, n_val, int(sum(counts)))
+    return DatasetSummary(out, n - n_val, n_val, int(sum(c for c, _ in results)))

@@ -17,10 +17,11 @@ import numpy as np
 from skysense.geometry.camera import Camera
 from skysense.geometry.pose import Pose
 from skysense.sim.blobtrace import SURFACE_ALPHA, blob_inverse_frames, trace_blobs
+from skysense.sim.grounds import GROUND_SHADERS
+from skysense.sim.looks import LOOKS, MIN_TAU_SCALE
 from skysense.sim.shading import (
     cirrus_alpha,
     cirrus_rgb,
-    cloud_rgb,
     ground_rgb,
     haze_factor,
     sky_rgb,
@@ -103,7 +104,10 @@ def _ground(
     gi, tg, uz = gsel[near], tg[near], uz[near]
     pts = cam_c[:2] + tg[:, None] * u[gi, :2]
     fp = (tg / f_px / np.sqrt(np.maximum(uz, 0.02))).astype(np.float32)
-    col = ground_rgb(pts, fp, world.terrain, light)
+    if world.terrain.kind == "farmland":
+        col = ground_rgb(pts, fp, world.terrain, light)
+    else:
+        col = GROUND_SHADERS[world.terrain.kind](pts, fp, u[gi], world.terrain, light)
     hz = haze_factor(tg, world.visibility_m)[:, None]
     bg[gi] = col * hz + horizon * (1 - hz)
     ground_depth[gi] = tg
@@ -172,10 +176,8 @@ def _cloud_colour(
     lo = np.array([o.box_lo[2] for o in world.objects])[obj] + world.wind_ned[2] * t
     hi = np.array([o.box_hi[2] for o in world.objects])[obj] + world.wind_ned[2] * t
     rel_h = ((hi - p[:, 2]) / np.maximum(hi - lo, 1.0)).astype(np.float32)
-    # thin parts become patchy where the texture is low: ragged, world-fixed edges
-    tau = hits.tau[ci] * np.exp(0.7 * np.clip(tex, -2.5, 2.5))
-    a = (-np.expm1(-tau)).astype(np.float32)
-    col = cloud_rgb(nrm, rel_h, tex, uc.astype(np.float32), light)
+    # the look shades the surface and makes thin parts patchy where the texture is low
+    a, col = LOOKS[world.look](hits.tau[ci], nrm, rel_h, tex, uc.astype(np.float32), light)
     hz = haze_factor(depth, world.visibility_m)[:, None]
     col = col * hz + light.horizon_rgb.astype(np.float32)[None] * (1 - hz)
     return a, col, np.where(has & (a >= SURFACE_ALPHA), obj + 1, 0)
@@ -211,8 +213,8 @@ def render(
     hits = trace_blobs(
         camera, pose, u, centers, axes, world.blobs.yaw, world.blobs.density, world.blobs.lumps
     )
-    # the texture can scale tau by exp(-1.75) at most: beyond that the background never shows
-    hidden = hits.tau * np.exp(-1.75) > 9.0
+    # a look thins tau by MIN_TAU_SCALE at most: beyond that the background never shows
+    hidden = hits.tau * MIN_TAU_SCALE > 9.0
     bg = np.zeros((npx, 3), np.float32)
     ground_depth = np.full(npx, np.inf)
     gsel = _ground(world, u, cam_c, f_px, ~hidden, bg, ground_depth)

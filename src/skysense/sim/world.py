@@ -27,7 +27,7 @@ class CloudObject:
 
     Attributes:
         name: shown in truth.yaml.
-        kind: ``cumulus``, ``stratocumulus`` or ``cirrus``.
+        kind: ``cumulus``, ``stratocumulus``, ``cirrus``, ``towering`` or ``cumulonimbus``.
         box_lo, box_hi: the ground-truth box at t = 0 (NED metres); every blob of the object
             lies inside it (cirrus: the layer's slab around the view).
     """
@@ -82,6 +82,7 @@ class Terrain:
     forest: float
     snow: float
     seed: int
+    kind: str = "farmland"  #: the ground's shader (``grounds.GROUND_SHADERS``); noises per kind
 
 
 @dataclass(frozen=True)
@@ -99,6 +100,7 @@ class World:
         wind_ned: cloud drift, m/s (blobs and texture move with it; truth boxes are at t = 0).
         evolution: 0 for static clouds; >0 lets blobs shrink and swell (never beyond their
             t = 0 size, so they stay inside their boxes) and the texture evolve.
+        look: the cloud appearance model that shades the blobs (``looks.LOOKS``).
     """
 
     blobs: Blobs
@@ -110,6 +112,7 @@ class World:
     texture: WaveNoise
     wind_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
     evolution: float = 0.0
+    look: str = "cumulus"
 
     def blob_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Blob centres and semi-axes at time ``t`` (wind drift and evolution applied)."""
