@@ -65,13 +65,21 @@ def _score(weights: Path, data: str | Path, names: dict, n_val: int, max_det: in
     """Mask and pixel figures of a checkpoint on a dataset's val split (skysense eval's code)."""
     from skysense.commands.eval import evaluate_dataset
     from skysense.datasets import open_dataset
+    from skysense.formats.model import conf_from_metrics
+    from skysense.training.checkpoint import load_checkpoint
     from skysense.training.predict import TorchSegmenter
 
     val = open_dataset(data, "val")
     val = [val[i] for i in range(min(n_val, len(val)))]
+    # the checkpoint's operating point (what its export carries, calibrated on its own val
+    # split): pixel figures and the recall of large clouds are read there
+    op = conf_from_metrics(load_checkpoint(weights).get("metrics", {})) or PIXEL_CONF
     seg = TorchSegmenter(weights, conf=0.001, max_det=max_det)
-    res = evaluate_dataset(seg, val, names, PIXEL_CONF, max_det, show_progress=False, by_size=True)
-    return {k: res[k] for k in (*KEYS, "box_mAP50")} | {"by_size": res["by_size"]}
+    res = evaluate_dataset(
+        seg, val, names, op, max_det, show_progress=False, by_size=True, operating_conf=op
+    )
+    return {k: res[k] for k in (*KEYS, "box_mAP50", "operating_recall_large")} | {
+        "by_size": res["by_size"], "operating_conf": op}
 
 
 def _curve(
@@ -98,11 +106,12 @@ def _curve(
 def _extra_lines(extra: dict) -> list[str]:
     if not extra:
         return []
-    lines = ["", "| other val set | mask mAP50 | mask mAP50-95 | precision | recall | pixel IoU |",
-             "|---|---|---|---|---|---|"]
+    lines = ["", "| other val set | mask mAP50 | mask mAP50-95 | precision | recall | pixel IoU "
+             "| recall ≥32² px at conf |", "|---|---|---|---|---|---|---|"]
     for name, r in extra.items():
         lines.append(f"| {name} | {r['mAP50']:.3f} | {r['mAP50_95']:.3f} | {r['precision']:.3f} "
-                     f"| {r['recall']:.3f} | {r['pixel_iou']:.3f} |")
+                     f"| {r['recall']:.3f} | {r['pixel_iou']:.3f} "
+                     f"| {r['operating_recall_large']:.3f} at {r['operating_conf']:.3f} |")
     return [*lines, ""]
 
 
@@ -155,7 +164,6 @@ def main() -> None:
     from skysense.training.checkpoint import load_model
     from skysense.training.config import load_train_config
     from skysense.training.model import count_parameters
-    from skysense.training.predict import TorchSegmenter
     from skysense.training.rundata import open_training_data
     from skysense.training.trainer import train
 
@@ -235,15 +243,7 @@ def main() -> None:
     val = open_dataset(data, "val")
     val = [val[i] for i in range(min(args.n_val, len(val)))]
     names = dict(enumerate(td.names))
-    net = evaluate_dataset(
-        TorchSegmenter(run / "last.pt", conf=0.001, max_det=args.max_det),
-        val,
-        names,
-        PIXEL_CONF,
-        args.max_det,
-        show_progress=False,
-        by_size=True,
-    )
+    net = _score(run / "last.pt", data, names, args.n_val, args.max_det)
     classical = evaluate_dataset(
         ClassicalSegmenter(), val, names, PIXEL_CONF, args.max_det, show_progress=False
     )
@@ -268,7 +268,7 @@ def main() -> None:
         "params": params,
         "torch_threads": threads,
         "model_name": str(cfg.model),
-        "model": {k: net[k] for k in (*KEYS, "box_mAP50")},
+        "model": {k: v for k, v in net.items() if k != "by_size"},
         "model_by_size": net["by_size"],
         "classical": {k: classical[k] for k in KEYS},
         "bar_mAP50": 0.6,

@@ -29,7 +29,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from bench_train import KEYS, _evaluate  # noqa: E402  (one evaluation for every row)
+from bench_train import KEYS, PIXEL_CONF  # noqa: E402
 
 
 def _offline_ultralytics(out: Path) -> None:
@@ -53,10 +53,11 @@ def _subset_yaml(data: Path, n_train: int, work: Path) -> Path:
     paths = [str(Path(train[i].path).resolve()) for i in range(min(n_train, len(train)))]
     listing = work / "train.txt"
     listing.write_text("\n".join(paths) + "\n", encoding="utf-8")
-    spec = {
-        "path": str(data.resolve()),
+    val = open_dataset(data, "val")
+    spec = {  # absolute paths: Ultralytics resolves a relative 'path' against the cwd
+        "path": str(work.resolve()),
         "train": str(listing.resolve()),
-        "val": "val/images",
+        "val": str(Path(val[0].path).resolve().parent),
         "names": {0: "cloud"},
     }
     out = work / "data.yaml"
@@ -83,11 +84,12 @@ def main() -> None:
     ap.add_argument("--n-train", type=int, default=1000)
     ap.add_argument("--n-val", type=int, default=300)
     ap.add_argument("--max-det", type=int, default=100)
+    ap.add_argument("--val-data", default="", help="more datasets to score on (comma-separated)")
     args = ap.parse_args()
 
     out = Path(args.out).resolve()
     data = Path(args.data)
-    if not (data / "dataset.yaml").is_file():
+    if not (data.is_file() or (data / "dataset.yaml").is_file()):
         sys.exit(f"{data}: no dataset.yaml; run benchmarks/bench_train.py first (it renders it)")
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
@@ -132,15 +134,27 @@ def main() -> None:
         )
         shutil.copy(onnx, out / "yolov8n-seg.onnx")
 
-    val = open_dataset(data, "val")
-    val = [val[i] for i in range(min(args.n_val, len(val)))]
-    seg = Segmenter(out / "yolov8n-seg.onnx", conf=0.001, max_det=args.max_det)
-    res = _evaluate(seg, val, {0: "cloud"}, args.max_det)
+    from skysense.commands.eval import evaluate_dataset
+
+    def score(where: str | Path) -> dict:
+        val = open_dataset(where, "val")
+        val = [val[i] for i in range(min(args.n_val, len(val)))]
+        seg = Segmenter(out / "yolov8n-seg.onnx", conf=0.001, max_det=args.max_det)
+        # Ultralytics' predict default (0.25) is its operating point: it writes no conf
+        return evaluate_dataset(seg, val, {0: "cloud"}, PIXEL_CONF, args.max_det,
+                                show_progress=False, operating_conf=PIXEL_CONF)
+
+    res = score(data)
+    other = {}
+    for where in filter(None, args.val_data.split(",")):
+        r = score(where)
+        other[where] = {k: r[k] for k in (*KEYS, "operating_recall_large")} | {
+            "operating_conf": PIXEL_CONF}
     n_params = sum(p.numel() for p in trained.model.parameters())
     report = {
         "data": str(data),
         "train_images": args.n_train,
-        "val_images": len(val),
+        "val_images": res["images"],
         "imgsz": args.imgsz,
         "minutes": args.minutes,
         "train_wall_s": wall,
@@ -150,6 +164,7 @@ def main() -> None:
         "peak_rss_mb": peak_mb,
         "params": n_params,
         "model": {k: res[k] for k in (*KEYS, "box_mAP50")},
+        "other_val": other,
     }
     m = report["model"]
     row = (
