@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.skysense-installed
 DEMO_OUT ?= demo-out
 
-.PHONY: setup test test-all lint demo bench clean
+.PHONY: setup test test-all test-runtime lint demo bench clean
 
 setup: $(STAMP)
 
@@ -18,14 +18,21 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[train,dev]"
 	touch $(STAMP)
 
+# The runtime-only job first, so pytest's summary stays the closing line CI reads.
 test: setup
+	PYTHON=$(PYTHON) bash .ci/runtime_only.sh
 	NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile
+
+# The runtime alone in a venv of its own, torch unimportable: data check, segment, run.
+test-runtime: setup
+	PYTHON=$(PYTHON) bash .ci/runtime_only.sh
 
 test-all: setup
 	NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile -m "slow or not slow"
 
 lint: setup
 	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/lint-imports --no-cache --no-logo .importlinter
 
 demo: setup
 	NO_ALBUMENTATIONS_UPDATE=1 $(VENV)/bin/skysense demo --out $(DEMO_OUT)

@@ -2,14 +2,17 @@
 
 Renders ``paper-approach`` clips with ``skysense sim clip`` (70 and 250 kt; once clean and once
 with the flight-test troubles the paper reports: INS noise of 1 m and 0.05° and a 50 ms offset
-between image and metadata), runs ``skysense run`` on each for ``paper.yaml`` and
-``default.yaml`` at 50 and 200 m baseline, with the clip's masks (``--mask-source truth``) and,
-given ``--model``, with a segmenter, each run in its own process so its peak memory is its own.
-It writes one table (markdown and JSON): inside share closer than 7 km and farther than 11 km,
-first inside distance, share of outliers over 1 km, median / p95 iteration time at the clip's
-size, the time between sample frames, peak memory and its growth over the run; and checks the
-bars of issue 6 (real time everywhere; default.yaml at 200 m: >= 90 % inside below 7 km and
-the first inside cell beyond 10 km).
+between image and metadata), and runs ``paper.yaml`` and ``default.yaml`` at 50 and 200 m
+baseline on each, with the clip's masks (``truth``) and, given ``--model``, with a segmenter.
+The runs are one ``skysense campaign`` (written to ``OUT/bench_pipeline_campaign.yaml``, run
+into ``OUT/campaign``; a run finished earlier with the same inputs is reused), so they run
+``--workers`` at a time on a local Dask cluster, or on a cluster with ``--scheduler``; each
+run's peak memory is still its own (it is reset at the start of every run). It writes one table
+(markdown and JSON): inside share closer than 7 km and farther than 11 km, first inside
+distance, share of outliers over 1 km, median / p95 iteration time at the clip's size, the time
+between sample frames, peak memory and its growth over the run; and checks the bars of issue 6
+(real time everywhere; default.yaml at 200 m: >= 90 % inside below 7 km and the first inside
+cell beyond 10 km).
 
 ``--ablate`` also runs default.yaml with each improvement flipped in turn (truth masks, at
 ``--ablate-baselines``), which is how the switches in default.yaml were chosen; the mask hold
@@ -19,22 +22,29 @@ ablation also runs with the model.
 The full run renders about 10,700 frames (70 kt: ~4,200 per clip; 250 kt: ~1,200; each clean
 and noisy) at 10 fps, hours on a 2-core machine; clips are reused from ``OUT/clips``.
 
+Runs in parallel share the machine: the iteration times are those of one run while the other
+workers run theirs, each with ``--threads`` (1) onnxruntime/OpenCV threads. ``--workers 1
+--threads 2`` times each run alone on both cores, as the sequential loop before it did.
+
 Examples:
     python benchmarks/bench_pipeline.py --quick --out bench-out/pipeline
     python benchmarks/bench_pipeline.py --model model.onnx --ablate --out bench-out/pipeline
+    python benchmarks/bench_pipeline.py --quick --scheduler tcp://head:8786 --out /shared/pipe
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import yaml
+
+from skysense.campaign import load_campaign, run_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
 SKYSENSE = [sys.executable, "-m", "skysense.cli"]
@@ -104,55 +114,55 @@ def render(
     return clip
 
 
-def run_one(
-    clip: Path,
-    out: Path,
-    config: str,
-    baseline: float,
-    masks: str,
-    model: str | None,
-    overrides: dict | None = None,
-) -> dict:
-    """One ``skysense run`` in its own process; returns its metrics and the RSS growth."""
-    cfg_arg = config
-    if overrides:
-        base = yaml.safe_load((ROOT / "configs" / "pipeline" / f"{config}.yaml").read_text())
-        for dotted, value in overrides.items():
-            sect, key = dotted.split(".")
-            base[sect][key] = value
-        cfg_path = out.parent / f"{out.name}.yaml"
-        cfg_path.parent.mkdir(parents=True, exist_ok=True)
-        cfg_path.write_text(yaml.safe_dump(base, sort_keys=False))
-        cfg_arg = str(cfg_path)
-    cmd = [
-        *SKYSENSE,
-        "run",
-        "--clip",
-        str(clip),
-        "--config",
-        cfg_arg,
-        "--baseline-m",
-        str(baseline),
-        "--out",
-        str(out),
-        "--no-report",
-    ]
-    cmd += ["--model", model] if masks == "model" else ["--mask-source", "truth"]
-    t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
-    m = json.loads((out / "metrics.json").read_text())
-    m["wall_s"] = time.perf_counter() - t0
-    import csv
+def _baselines(text: str) -> list[dict]:
+    """The ``overrides:`` axis of a list of baselines (labels ``50m``, ``200m``)."""
+    return [{"label": f"{float(b):.0f}m", "sampling.baseline_m": float(b)} for b in text.split(",")]
 
-    with open(out / "iterations.csv") as fh:
+
+def campaign_groups(clips: list[tuple[Path, float, bool]], args: argparse.Namespace) -> list[dict]:
+    """The campaign's groups, in the order of the table: per clip, the main runs (config x
+    baseline x masks), then the ablations (baseline x improvement x masks)."""
+    model = str(Path(args.model).resolve()) if args.model not in (None, "classical") else args.model
+    groups = []
+    for clip, _speed, noisy in clips:
+        masks = ["truth"] + ([model] if args.model and (not noisy or args.noisy_model) else [])
+        if not args.skip_main:
+            groups.append({"clips": [str(clip)], "configs": args.configs.split(","),
+                           "overrides": _baselines(args.baselines), "models": masks})
+        if not args.ablate:
+            continue
+        for baseline in _baselines(args.ablate_baselines):
+            for imp, label, ov in ablations():
+                with_model = args.model and imp in MODEL_ABLATIONS and not noisy
+                groups.append({
+                    "clips": [str(clip)],
+                    "configs": [{"config": "default", "label": label, "overrides": ov}],
+                    "overrides": [baseline],
+                    "models": ["truth", model] if with_model else ["truth"],
+                })
+    return groups
+
+
+def rss_growth_mb(run_dir: Path) -> float | None:
+    """The last quarter's mean RSS over the second quarter's (after warm-up), MB."""
+    with open(run_dir / "iterations.csv") as fh:
         rss = [float(r["rss_mb"]) for r in csv.DictReader(fh) if r.get("rss_mb")]
-    # growth: the last quarter's mean over the second quarter's (after warm-up)
-    if len(rss) >= 8:
-        q = len(rss) // 4
-        m["rss_growth_mb"] = sum(rss[-q:]) / q - sum(rss[q : 2 * q]) / q
-    else:
-        m["rss_growth_mb"] = None
-    return m
+    if len(rss) < 8:
+        return None
+    q = len(rss) // 4
+    return sum(rss[-q:]) / q - sum(rss[q : 2 * q]) / q
+
+
+def result_of(row: dict, clips: dict[str, tuple[float, bool]], runs: Path) -> dict:
+    """A summary row as the table's result: label, speed, baseline, masks, noisy, metrics."""
+    speed, noisy = clips[row["clip"]]
+    m = dict(row["metrics"])
+    m["wall_s"] = row.get("wall_s")
+    m["rss_growth_mb"] = rss_growth_mb(runs / row["run"])
+    return {"label": row["config"], "speed": speed,
+            "baseline": float(row["overrides"]["sampling.baseline_m"]),
+            "masks": "truth" if row["model"] == "truth" else "model", "noisy": noisy,
+            "metrics": m}
 
 
 def _f(v: object, scale: float = 1.0, digits: int = 1, pct: bool = False) -> str:
@@ -244,7 +254,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip-main", action="store_true", help="only the ablation runs")
     ap.add_argument("--configs", default="paper,default")
     ap.add_argument("--baselines", default="50,200")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2,
+                    help="render processes, and the local cluster's worker processes")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="onnxruntime / OpenCV threads per run (default 1: workers in parallel)")
+    ap.add_argument("--scheduler", default=None,
+                    help="run on the Dask cluster at this address (OUT on shared storage)")
     ap.add_argument("--speeds", default=None, help="approach speeds in kt (default 70,250)")
     ap.add_argument(
         "--noisy-model",
@@ -260,66 +275,34 @@ def main(argv: list[str] | None = None) -> int:
     fps = args.fps or (2.5 if args.quick else 10.0)
     max_frames = args.max_frames or (270 if args.quick else None)
     noisy_set = (False, True) if (not args.quick or args.noisy) else (False,)
-    masks_set = ("truth",) + (("model",) if args.model else ())
-    results = []
-    for speed in speeds:
-        for noisy in noisy_set:
-            clip = render(out, speed, noisy, fps, max_frames, args.workers)
-            for label in [] if args.skip_main else args.configs.split(","):
-                for baseline in (float(b) for b in args.baselines.split(",")):
-                    for masks in masks_set if not noisy or args.noisy_model else ("truth",):
-                        tag = "_noisy" if noisy else ""
-                        name = f"{label}_{speed:.0f}kt_{baseline:.0f}m_{masks}{tag}"
-                        print("run", name, flush=True)
-                        m = run_one(clip, out / "runs" / name, label, baseline, masks, args.model)
-                        results.append(
-                            {
-                                "label": label,
-                                "speed": speed,
-                                "baseline": baseline,
-                                "masks": masks,
-                                "noisy": noisy,
-                                "metrics": m,
-                            }
-                        )
-                        print(table_row(results[-1]), flush=True)
-            if not args.ablate:
-                continue
-            for baseline in (float(b) for b in args.ablate_baselines.split(",")):
-                for imp, label, ov in ablations():
-                    with_model = args.model and imp in MODEL_ABLATIONS and not noisy
-                    for masks in ("truth", "model") if with_model else ("truth",):
-                        tag = label.replace(" ", "").replace("−", "-no-").replace("+", "-with-")
-                        name = f"{tag}_{speed:.0f}kt_{baseline:.0f}m_{masks}"
-                        name += "_noisy" if noisy else ""
-                        print("run", name, flush=True)
-                        m = run_one(
-                            clip, out / "runs" / name, "default", baseline, masks, args.model, ov
-                        )
-                        results.append(
-                            {
-                                "label": label,
-                                "speed": speed,
-                                "baseline": baseline,
-                                "masks": masks,
-                                "noisy": noisy,
-                                "metrics": m,
-                            }
-                        )
-                        print(table_row(results[-1]), flush=True)
+    clips = [(render(out, speed, noisy, fps, max_frames, args.workers), speed, noisy)
+             for speed in speeds for noisy in noisy_set]
+    spec = {"name": "bench_pipeline", "max_frames": None, "threads": args.threads,
+            "report": False, "groups": campaign_groups(clips, args)}
+    spec_path = out / "bench_pipeline_campaign.yaml"
+    spec_path.write_text(yaml.safe_dump(spec, sort_keys=False, allow_unicode=True))
+    done = run_campaign(load_campaign(spec_path), out / "campaign", scheduler=args.scheduler,
+                        workers=args.workers, echo=lambda line: print(line, flush=True))
+    by_label = {c.name: (speed, noisy) for c, speed, noisy in clips}
+    results = [result_of(r, by_label, out / "campaign" / "runs")
+               for r in done.rows if r["status"] == "ok"]
+    failed = [f"FAIL run {r['run']}: {r.get('error')}" for r in done.rows if r["status"] != "ok"]
     sep = "|" + "---|" * (HEADER.count("|") - 1)
     text = "\n".join([HEADER, sep, *(table_row(r) for r in results)])
-    bars = check_bars(results)
+    bars = failed + check_bars(results)
+    where = args.scheduler or f"a local cluster of {args.workers} workers"
     note = (
         f"\n\nclips: paper-approach at {fps:g} fps{' (quick)' if args.quick else ''}, "
-        f"{max_frames or 'all'} frames; machine: {sys.platform}\n\n"
+        f"{max_frames or 'all'} frames; machine: {sys.platform}; {len(done.rows)} runs "
+        f"({done.counts['reused']} reused) on {where} with {args.threads} thread(s) each, "
+        f"campaign wall time {done.wall_s:.0f} s; comparison page: {done.page}\n\n"
         + "\n".join(f"- {b}" for b in bars)
         + "\n"
     )
     (out / "bench_pipeline.md").write_text(text + note)
     (out / "bench_pipeline.json").write_text(json.dumps(results, indent=1, default=str))
     print(text + note)
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

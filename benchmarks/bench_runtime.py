@@ -13,7 +13,11 @@ Ours comes from ``--weights`` (a skysense checkpoint) or, without it, a randomly
 Usage:
     .venv/bin/python benchmarks/bench_runtime.py [--weights runs/train/best.pt] [--runs 100]
         [--warmup 10] [--threads 2] [--rounds 2] [--image frame.png]
-        [--json bench-out/bench_runtime.json]
+        [--json bench-out/bench_runtime.json] [--int8 DATASET]
+
+``--int8 DATASET`` also times our model quantised to int8 (``skysense export --int8``:
+calibrated on the dataset's train images, its masks checked against the float model's on
+its val images); the ratio to YOLOv8n-seg is then the int8 model's.
 """
 
 from __future__ import annotations
@@ -146,6 +150,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--image", type=Path, default=None,
                     help="frame to segment, resized to 640x640 (default: blurred noise)")
+    ap.add_argument("--int8", default=None, help="dataset to calibrate an int8 copy of ours on")
     ap.add_argument("--measure", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.measure:
@@ -154,8 +159,16 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        models = {"skysense n": export_ours(args.weights, tmp / "skysense-n.onnx"),
-                  "yolov8n-seg": export_ultralytics(tmp, tmp / "yolov8n-seg.onnx")}
+        models = {"skysense": export_ours(args.weights, tmp / "skysense.onnx")}
+        if args.int8:
+            from skysense.export.quantize import dataset_images, quantize_int8
+
+            q = quantize_int8(models["skysense"], tmp / "skysense-int8.onnx",
+                              dataset_images(args.int8, "train", 64),
+                              check_images=dataset_images(args.int8, "val", 64))
+            print(f"int8: cloud masks match float to pixel IoU {q.mask_iou:.3f}", file=sys.stderr)
+            models["skysense int8"] = q.path
+        models["yolov8n-seg"] = export_ultralytics(tmp, tmp / "yolov8n-seg.onnx")
         rounds: dict[str, list[dict]] = {k: [] for k in models}
         for _ in range(args.rounds):
             for name, path in models.items():
@@ -172,11 +185,12 @@ def main() -> None:
         print(f"{name:<13} {best['inference_ms_median']:>12.1f} {per:>18} "
               f"{best['frame_ms_median']:>9.1f} {best['detections']:>5} {rss:>11.0f}")
         summary[name] = {"best": best, "rounds": rs, "peak_rss_mb": rss}
-    ours = summary["skysense n"]["best"]["inference_ms_median"]
+    key = "skysense int8" if "skysense int8" in summary else "skysense"
+    ours = summary[key]["best"]["inference_ms_median"]
     theirs = summary["yolov8n-seg"]["best"]["inference_ms_median"]
-    rss_ok = summary["skysense n"]["peak_rss_mb"] < BAR_MB
+    rss_ok = summary[key]["peak_rss_mb"] < BAR_MB
     verdict = "no slower" if ours <= theirs else "SLOWER"
-    print(f"ours / yolov8n-seg = {ours / theirs:.2f} ({verdict}); segmenter peak RSS "
+    print(f"{key} / yolov8n-seg = {ours / theirs:.2f} ({verdict}); segmenter peak RSS "
           f"{'<' if rss_ok else '>='} {BAR_MB:.0f} MB; "
           f"torch loaded in runtime: {any(r['torch_loaded'] for v in rounds.values() for r in v)}")
     if args.json:

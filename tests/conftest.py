@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import tempfile
 
+import pytest
+
 # Ultralytics (dev-only, for the compatibility tests) writes a settings file and may try to
 # reach its hub at import; point it at a throwaway folder and offline mode before any import.
 _YOLO_DIR = tempfile.mkdtemp(prefix="skysense-yolo-")
@@ -16,3 +18,49 @@ os.environ.setdefault("YOLO_VERBOSE", "False")
 os.environ.setdefault("NO_ALBUMENTATIONS_UPDATE", "1")
 # Matplotlib must never need a display.
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def write_tiny_clip(root, n: int = 8, size=(64, 48), speed_ms: float = 50.0, fps: float = 10.0,
+                    masks: bool = True):
+    """A small valid clip (frames with a bright cloud blob, masks, meta.csv, truth.yaml).
+
+    Written with the format's own writers; the camera flies north from the origin.
+    """
+    from pathlib import Path
+
+    import cv2
+    import numpy as np
+
+    from skysense.formats import ClipInfo, TruthCloud, meta_csv_text, write_clip_header
+    from skysense.geometry import Camera, GeoOrigin
+
+    root = Path(root)
+    (root / "frames").mkdir(parents=True, exist_ok=True)
+    if masks:
+        (root / "masks").mkdir(exist_ok=True)
+    w, h = size
+    cam = Camera.from_fov(w, h, 60.0, 45.0)
+    write_clip_header(root, ClipInfo(fps=fps, camera=cam, origin=GeoOrigin(47.95, 11.6, 1500.0)),
+                      [TruthCloud("c1", (3000.0, 0.0, -200.0), (1000.0, 1000.0, 600.0))])
+    rows = []
+    sky = np.linspace(170, 90, h)[:, None].repeat(w, 1).astype(np.uint8)
+    for i in range(n):
+        north = speed_ms * i / fps
+        rows.append({"frame": i, "t": i / fps, "lat": 47.95 + north / 111_320.0, "lon": 11.6,
+                     "alt": 1500.0, "roll": 0.0, "pitch": 0.0, "yaw": 0.0, "pan": 0.0,
+                     "tilt": 0.0, "gimbal_roll": 0.0})
+        mask = np.zeros((h, w), np.uint8)
+        cv2.ellipse(mask, (w // 2 + i % 3, h // 3), (w // 5, h // 8), 0, 0, 360, 255, -1)
+        img = cv2.merge([sky, sky, sky])
+        img[mask > 0] = 235
+        cv2.imwrite(str(root / "frames" / f"{i:06d}.png"), img)
+        if masks:
+            cv2.imwrite(str(root / "masks" / f"{i:06d}.png"), mask)
+    (root / "meta.csv").write_text(meta_csv_text(rows))
+    return root
+
+
+@pytest.fixture
+def tiny_clip():
+    """The :func:`write_tiny_clip` factory: ``tiny_clip(root, n=8, size=(64, 48), ...)``."""
+    return write_tiny_clip

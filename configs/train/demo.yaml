@@ -1,13 +1,15 @@
-# The shipped demo model's recipe (src/skysense/assets/skysense-cloud-n.onnx): cpu_small with the
-# epoch count benchmarks/bench_train.py planned for a 15-minute budget on a 2-core machine
-# (12 epochs at 384x288, 15 min, bfloat16 on its AMX Xeon), on the 1,000 training images of
-# `skysense sim dataset --n 1300 --size 640x480 --seed 1 --val-frac 0.2308` (300 held out; 30
-# of them scored after each epoch). Reproduce: see the README ("The shipped model").
-model: n
+# The shipped model's recipe (src/skysense/assets/skysense-cloud.onnx): the lite0 model
+# (EfficientNet-Lite0 from ImageNet, configs/model/lite0.yaml) with cpu_small's settings, the 3
+# epochs benchmarks/bench_train.py planned for 40 minutes on this project's 2-core machine, on
+# 2,000 images: the original look (`sim dataset --n 1300 --size 640x480 --seed 1`, 1,000 train)
+# and every style but 'towering' (benchmarks/bench_styles.py renders both); 'towering' is held
+# out to test it. 100 styled val images scored per epoch calibrate its operating conf.
+# Reproduce: see the README ("The shipped model").
+model: lite0
 out: runs/demo
-epochs: 12
-max_images: 1000
-max_val_images: 30
+epochs: 3
+max_images: 2000
+max_val_images: 100
 batch: 16
 imgsz: [288, 384]   # [height, width]
 optimizer: adamw

@@ -14,10 +14,12 @@ import click
 
 from skysense import __version__
 from skysense.core.errors import SkysenseError
+from skysense.core.optional import missing_extra
 
 #: sub-command name -> "module:attribute" of its click command (one explicit registry).
 COMMANDS: dict[str, str] = {
     "run": "skysense.commands.run:run",
+    "campaign": "skysense.commands.campaign:campaign",
     "report": "skysense.commands.report:report",
     "train": "skysense.commands.train:train",
     "data": "skysense.commands.data:data",
@@ -55,6 +57,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
       skysense sim clip --scenario paper-approach --speed-kt 250 --out clip250
       skysense sim dataset --out synth --n 200 --size 640x480 --seed 1
       skysense data check synth
+      python -m skysense run --clip clip250 --out runs/c250
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
@@ -83,6 +86,12 @@ def main(argv: list[str] | None = None) -> int:
         if debug:
             raise
         click.echo(f"error: {exc}", err=True)
+        return 1
+    except ImportError as exc:  # an optional extra not installed: one line with the pip command
+        missing = missing_extra(exc)
+        if missing is None or debug:
+            raise
+        click.echo(f"error: {missing}", err=True)
         return 1
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)

@@ -52,7 +52,7 @@ def test_alpha_channel_is_dropped(tmp_path):
 
 
 def test_16_bit_image_is_refused_16_bit_mask_is_nonzero_cloud(tmp_path):
-    with pytest.raises(DataError, match=r"uint16 image.*8 bits"):
+    with pytest.raises(DataError, match=r"16-bit image.*8 bits"):
         read_image(_png(tmp_path / "ir16.png", np.full((20, 20), 4000, np.uint16)))
     m = np.zeros((20, 20), np.uint16)
     m[2:6, 3:9] = 1000

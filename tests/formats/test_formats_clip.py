@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import yaml
@@ -43,6 +44,9 @@ def _make_clip(root: Path, n: int = 3, truth: bool = True) -> None:
     write_clip_header(root, info, clouds)
     rows = [dict(ROW, frame=i, t=0.1 * i, extra_col=7.0) for i in range(n)]
     write_text_atomic(root / "meta.csv", meta_csv_text(rows, extra_columns=("extra_col",)))
+    (root / "frames").mkdir(exist_ok=True)
+    for i in range(n):  # the reader checks every frame's header
+        cv2.imwrite(str(root / "frames" / f"{i:06d}.png"), np.zeros((60, 80), np.uint8))
 
 
 def test_round_trip(tmp_path: Path) -> None:
@@ -55,13 +59,13 @@ def test_round_trip(tmp_path: Path) -> None:
     c = clip.truth[0]
     np.testing.assert_allclose(c.lo, [13000, -2000, -500])
     assert c.corners().shape == (8, 3)
-    assert clip.frame_path(0) is None  # frames are optional to open; the pipeline skips them
+    assert clip.frame_path(0).name == "000000.png" and clip.read_frame(0).shape == (60, 80)
 
 
 def test_clip_without_truth_and_with_jpg_frames(tmp_path: Path) -> None:
     _make_clip(tmp_path, truth=False)
-    (tmp_path / "frames").mkdir()
-    (tmp_path / "frames" / "000001.jpg").write_bytes(b"x")
+    (tmp_path / "frames" / "000001.png").unlink()
+    cv2.imwrite(str(tmp_path / "frames" / "000001.jpg"), np.zeros((60, 80, 3), np.uint8))
     clip = read_clip(tmp_path)
     assert clip.truth is None
     assert clip.frame_path(1).name == "000001.jpg"

@@ -54,11 +54,16 @@ def test_large_frames_are_shrunk_and_gray_frames_become_colour() -> None:
     assert view[5:30, 5:100].max() > 200  # the caption is written (anti-aliased white)
 
 
-def test_a_rerun_replaces_the_earlier_runs_pictures(tmp_path) -> None:
-    from skysense.inference.runner import _write_views
+def test_a_rerun_replaces_the_earlier_runs_pictures(tmp_path, tiny_clip) -> None:
+    """A run folder is replaced whole, so a shorter run never inherits a longer run's pictures."""
+    from skysense.cli import main
 
-    views = tmp_path / "views"
-    views.mkdir()
-    (views / "03_3.8_km.jpg").write_bytes(b"from a longer run")
-    _write_views(views, [("end", np.zeros((8, 8, 3), np.uint8))])
-    assert sorted(p.name for p in views.iterdir()) == ["00_end.jpg"]
+    clip = tiny_clip(tmp_path / "clip")
+    out = tmp_path / "run"
+    args = ["run", "--clip", str(clip), "--mask-source", "truth", "--baseline-m", "10",
+            "--out", str(out), "--no-report"]
+    assert main(args) == 0
+    (out / "views").mkdir(exist_ok=True)
+    (out / "views" / "03_3.8_km.jpg").write_bytes(b"from a longer run")
+    assert main(args) == 0
+    assert not (out / "views" / "03_3.8_km.jpg").exists()

@@ -115,6 +115,20 @@ def test_octomap_files_round_trip(tmp_path: Path) -> None:
     assert not tree.isNodeOccupied(tree.search(np.array([c[1], c[0], -c[2]])))
 
 
+def test_octomap_ot_keeps_each_cells_probability(tmp_path: Path) -> None:
+    """grid.ot is read back and every cell's probability compared (.bt keeps only 0/1)."""
+    octomap = pytest.importorskip("octomap")
+    keys = np.array([[10, 0, -5], [12, 1, -5], [-3, 4, 2], [0, 0, 0]])
+    probs = np.array([0.9, 0.6, 0.2, 0.35])
+    assert write_octomap(keys, probs, 300.0, str(tmp_path / "g.bt"), str(tmp_path / "g.ot"))
+    tree = octomap.OcTree.read(str(tmp_path / "g.ot").encode())
+    assert tree.getResolution() == pytest.approx(300.0)
+    for k, p in zip(keys, probs, strict=True):
+        c = (k + 0.5) * 300.0
+        node = tree.search(np.array([c[1], c[0], -c[2]]))  # ENU
+        assert node.getOccupancy() == pytest.approx(p, abs=1e-6)
+
+
 @pytest.mark.parametrize(
     ("speed", "legal", "paper"), [(70, 0.0, 980.22), (70, 1500.0, 2480.22), (250, 1500.0, 5171.89)]
 )

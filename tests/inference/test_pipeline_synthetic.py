@@ -219,42 +219,34 @@ def test_report_rebuilds_from_the_files(run_dir: Path) -> None:
     assert len(list((run_dir / "plots").glob("*.png"))) == 6
 
 
-def test_bad_frames_and_rows_are_skipped_and_counted(tmp_path: Path) -> None:
+def test_bad_rows_are_skipped_and_counted_bad_frames_refused(tmp_path: Path, capsys) -> None:
+    """A row without a usable pose is skipped and counted; a missing or undecodable frame is
+    refused before the run, naming the file, as data check does (one reader, one rule)."""
     import json
 
     from skysense.cli import main
 
     clip = make_clip(tmp_path / "c", frames=16, size=(320, 240))
-    (clip / "frames" / "000004.png").unlink()  # missing (a sample frame at 50 m baseline)
-    (clip / "frames" / "000009.png").write_bytes(b"not a png")  # unreadable
     lines = (clip / "meta.csv").read_text().splitlines()
     cells = lines[12].split(",")
     cells[4] = "nan"  # frame 11's altitude
     lines[12] = ",".join(cells)
     (clip / "meta.csv").write_text("\n".join(lines) + "\n")
     out = tmp_path / "run"
-    assert (
-        main(
-            [
-                "run",
-                "--clip",
-                str(clip),
-                "--mask-source",
-                "truth",
-                "--config",
-                "paper",
-                "--baseline-m",
-                "50",
-                "--out",
-                str(out),
-                "--no-report",
-            ]
-        )
-        == 0
-    )
+    args = ["run", "--clip", str(clip), "--mask-source", "truth", "--config", "paper",
+            "--baseline-m", "50", "--out", str(out), "--no-report"]
+    assert main(args) == 0
     m = json.loads((out / "metrics.json").read_text())
-    assert m["frames"] == 16 and m["frames_skipped"] == 3
-    assert m["frames_skipped_metadata"] == 1 and m["frames_skipped_image"] == 2
+    assert m["frames"] == 16 and m["frames_skipped"] == 1 and m["frames_skipped_metadata"] == 1
+    capsys.readouterr()
+    args = [str(tmp_path / "run2") if a == str(out) else a for a in args]
+    (clip / "frames" / "000009.png").write_bytes(b"not a png")  # unreadable
+    assert main(args) == 1
+    assert "000009.png: not a PNG or JPEG image" in capsys.readouterr().err
+    (clip / "frames" / "000004.png").unlink()  # missing (a sample frame at 50 m baseline)
+    assert main(args) == 1
+    assert "frames/000004.png|jpg missing" in capsys.readouterr().err
+    assert not (tmp_path / "run2").exists()
 
 
 def test_clip_without_truth_or_masks_runs_and_one_without_clouds_gives_an_empty_grid(
@@ -344,13 +336,13 @@ def test_backward_time_and_missing_intrinsics_fail_before_the_run(
 
 
 def test_truth_drifts_with_the_clips_wind(tmp_path: Path) -> None:
-    from skysense.inference.recording import truth_drift
+    from skysense.metrics.truth import truth_drift
 
     clip_dir = make_clip(tmp_path / "c", frames=2, size=(160, 120))
-    assert truth_drift(read_clip(clip_dir))[0].tolist() == [0.0, 0.0, 0.0]
+    assert truth_drift(read_clip(clip_dir).info.extra)[0].tolist() == [0.0, 0.0, 0.0]
     text = (clip_dir / "clip.yaml").read_text()
     (clip_dir / "clip.yaml").write_text(
         text + "wind_ned: [5.0, -8.0, 0.0]\nsim: {truth_time_s: 2.0}\n"
     )
-    w, t0 = truth_drift(read_clip(clip_dir))
+    w, t0 = truth_drift(read_clip(clip_dir).info.extra)
     assert w.tolist() == [5.0, -8.0, 0.0] and t0 == 2.0

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from skysense.inference.result import Segmentation
+from skysense.formats.segmentation import Segmentation
 from skysense.metrics import masks_to_boxes
 
 

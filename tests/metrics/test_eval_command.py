@@ -51,7 +51,7 @@ def test_eval_train_split_and_grayscale(tmp_path) -> None:
 def test_eval_detects_a_bad_segmenter(toy, tmp_path, monkeypatch) -> None:
     """The figures come from the predictions: a segmenter that returns nothing scores 0."""
     from skysense.commands import eval as eval_mod
-    from skysense.inference.result import Segmentation
+    from skysense.formats.segmentation import Segmentation
 
     def nothing(*_a, **_k):
         return lambda image: Segmentation.empty(*image.shape[:2])

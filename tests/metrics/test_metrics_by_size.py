@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from skysense.core.errors import ShapeError
-from skysense.inference.result import Segmentation
+from skysense.formats.segmentation import Segmentation
 from skysense.metrics import SegmentationEvaluator, SizeBreakdown, format_sizes, masks_to_boxes
 
 

@@ -95,7 +95,7 @@ def test_boxes_agree_with_cocoeval_bbox(scene_factory, seed: int) -> None:
 def test_crosscheck_is_sensitive(scene_factory) -> None:
     """Dropping the best detection of each image must move both figures the same way."""
     gts, preds = scene_factory(np.random.default_rng(7))
-    from skysense.inference.result import Segmentation
+    from skysense.formats.segmentation import Segmentation
 
     cut = []
     for p in preds:

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from skysense.core.errors import ShapeError
-from skysense.inference.result import Segmentation
+from skysense.formats.segmentation import Segmentation
 from skysense.metrics import (
     SegmentationEvaluator,
     ap_coco,

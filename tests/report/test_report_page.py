@@ -184,3 +184,40 @@ def test_runtime_and_report_import_without_torch() -> None:
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_every_figure_has_a_sentence_saying_what_it_shows(tmp_path: Path) -> None:
+    """Captions were the file stems; each now says what the figure shows and how to read it."""
+    import re
+
+    from skysense.report import build_report
+    from skysense.report.captions import CAPTIONS
+
+    run = _fake_run(tmp_path, True)
+    text = build_report(run).read_text()
+    stems = sorted(p.stem for p in (run / "plots").glob("*.png"))
+    assert set(stems) <= set(CAPTIONS)
+    captions = re.findall(r"<figcaption>(.*?)</figcaption>", text, flags=re.S)
+    figure_caps = [c for c in captions if c.startswith("Figure ")]
+    assert len(figure_caps) == len(stems)
+    for cap in figure_caps:
+        assert not any(stem in cap for stem in stems), cap
+        words = re.sub(r"^Figure \w+\. ", "", cap)
+        assert len(words.split()) >= 15 and words.rstrip().endswith("."), cap
+
+
+def test_report_rebuild_replaces_plots_and_page_together(tmp_path: Path) -> None:
+    """skysense report rebuilds a copy of the run and swaps it in: the run keeps its data
+    files (hard links, not copies) and never holds new plots beside an old page."""
+    from skysense.cli import main
+
+    run = _fake_run(tmp_path, True)
+    assert main(["report", str(run)]) == 0
+    grid_inode = (run / "grid.npz").stat().st_ino
+    first = (run / "report.html").stat().st_mtime_ns
+    page_inode = (run / "report.html").stat().st_ino
+    assert main(["report", str(run)]) == 0
+    assert (run / "report.html").stat().st_mtime_ns >= first
+    assert (run / "grid.npz").stat().st_ino == grid_inode  # linked into the copy, not copied
+    assert (run / "report.html").stat().st_ino != page_inode  # a new page, swapped in
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left

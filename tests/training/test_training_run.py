@@ -12,7 +12,7 @@ import pytest
 from skysense.cli import main
 from skysense.core.errors import ConfigError, DataError
 from skysense.datasets import open_dataset
-from skysense.inference.result import Segmentation
+from skysense.formats.segmentation import Segmentation
 from skysense.training.checkpoint import load_checkpoint
 from skysense.training.config import load_train_config
 from skysense.training.predict import TorchSegmenter

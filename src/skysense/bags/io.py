@@ -1,15 +1,14 @@
 """Opening bags for reading and writing them aside, with skysense's own metadata.
 
 A bag is written as a rosbag2 folder (metadata.yaml and one sqlite3 or MCAP file) under a
-hidden name next to its target (``formats.clip.aside_path``) and renamed into place when it
-is complete, so no reader and no ``ros2 bag play`` ever sees half a bag. What a clip holds
-and ROS has no message for (origin, lever arm, truth, the conventions used) travels as YAML
+hidden name next to its target and swapped in (``core.files.swap_in``) when it is complete,
+so no reader and no ``ros2 bag play`` ever sees half a bag. What a clip holds and ROS has no
+message for (origin, lever arm, truth, the conventions used) travels as YAML
 in the bag's ``custom_data`` under ``skysense``, so clip → bag → clip loses nothing.
 """
 
 from __future__ import annotations
 
-import os
 import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -18,8 +17,9 @@ from typing import Any
 
 import yaml
 
-from skysense.core.errors import DataError
-from skysense.formats.clip import aside_path
+from skysense.core.errors import ConfigError, DataError
+from skysense.core.files import aside_path, swap_in
+from skysense.core.yamlsafe import safe_load_bounded
 
 META_KEY = "skysense"
 BAG_FORMAT = "skysense-bag/1"
@@ -57,8 +57,8 @@ def skysense_metadata(reader: Any) -> dict:
         custom = getattr(meta, "custom", None) or {}
         if META_KEY in custom:
             try:
-                data = yaml.safe_load(custom[META_KEY])
-            except yaml.YAMLError:
+                data = safe_load_bounded(custom[META_KEY])
+            except (yaml.YAMLError, ConfigError, RecursionError):
                 return {}
             return data if isinstance(data, dict) and data.get("format") == BAG_FORMAT else {}
     return {}
@@ -95,10 +95,7 @@ def bag_writer(out: Path, storage: str = "sqlite3", replace: bool = False) -> It
         yield writer
         writer.close()
         check_bag_target(out, replace)
-        old = aside / ".old"
-        if out.exists():
-            os.replace(out, old)
-        os.replace(tmp, out)
+        swap_in(tmp, out)
     except BaseException:
         writer.abort()
         raise

@@ -11,7 +11,7 @@ from collections import Counter
 from pathlib import Path
 
 from skysense.core.errors import DataError
-from skysense.datasets.problems import Problem
+from skysense.core.problems import Problem
 
 #: lines listed per kind of problem before the rest is counted
 SHOWN_PER_KIND = 5

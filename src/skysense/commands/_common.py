@@ -1,15 +1,14 @@
-"""Helpers shared by the sub-commands: option parsing and progress bars."""
+"""Helpers shared by the sub-commands: option parsing (and ``progress``, from core)."""
 
 from __future__ import annotations
 
 import re
-import sys
-from collections.abc import Iterable, Iterator
-from typing import TypeVar
 
 import click
 
-T = TypeVar("T")
+from skysense.core.progress import progress
+
+__all__ = ["SIZE", "SizeType", "parse_size", "progress"]
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -37,20 +36,3 @@ class SizeType(click.ParamType):
 
 
 SIZE = SizeType()
-
-
-def progress(
-    items: Iterable[T], total: int | None = None, desc: str = "", unit: str = "it"
-) -> Iterator[T]:
-    """A tqdm progress bar on stderr (quiet when stderr is not a terminal and CI is set)."""
-    from tqdm import tqdm
-
-    yield from tqdm(
-        items,
-        total=total,
-        desc=desc,
-        unit=unit,
-        file=sys.stderr,
-        dynamic_ncols=True,
-        mininterval=0.5,
-    )

@@ -16,8 +16,20 @@ def data() -> None:
 
     \b
     Layouts: MLAD-C (a dataset yaml with train/ and val/, each with images/, labels/,
-    masks/), full_hd_mladc / MLSD-C pair folders (images/ + masks/), and clips.
+    masks/), full_hd_mladc / MLSD-C pair folders (images/ + masks/), COCO instance JSON
+    (annotations/instances_{train,val}.json beside images/), and clips.
     Flight recordings (ROS bags) become clips with import-bag, and clips bags with export-bag.
+
+    \b
+    Examples:
+      skysense data check MLAD-C/augmented_mladc/mladc.yaml
+      skysense data check clip250
+      skysense data convert MLAD-C/full_hd_mladc --out full_hd_yolo --to yolo
+      skysense data convert synth --out synth_coco --to coco
+      skysense data convert synth_coco --out synth_back --to masks
+      skysense data split MLSD-C --out mlsdc_split --val-frac 0.3 --seed 0
+      skysense data augment synth --out synth_aug --copies 2
+      skysense data import-bag flight.bag --out clip-flight
     """
 
 
@@ -36,13 +48,14 @@ def check(path: Path, workers: int) -> None:
       skysense data check full_hd_mladc
       skysense data check clip250
     """
-    from skysense.datasets.check import inspect_dataset, is_clip_path
+    from skysense.datasets.check import inspect_dataset
+    from skysense.datasets.clips import clip_summary, is_clip_path
 
     if is_clip_path(path):
-        from skysense.datasets.clipcheck import check_clip, clip_summary
+        from skysense.formats.clip import inspect_clip
 
-        problems = check_clip(path)
-        summary = [] if problems else clip_summary(path)
+        clip, problems = inspect_clip(path, decode=True)
+        summary = clip_summary(clip) if clip is not None else []
     else:
         report = inspect_dataset(
             path,

@@ -131,6 +131,7 @@ def demo(
     import numpy as np
 
     from skysense.formats import read_clip
+    from skysense.formats.run import REPORT_FILE
     from skysense.inference import Segmenter, load_pipeline_config
     from skysense.inference.runner import run_clip
     from skysense.report import build_report
@@ -156,8 +157,9 @@ def demo(
         segmenter=segmenter,
         mask_source="model",
         rng=np.random.default_rng(0),
+        finish=build_report,
     )
-    click.echo(headline(result.metrics, model, build_report(run_dir), segmenter.conf_note))
+    click.echo(headline(result.metrics, model, run_dir / REPORT_FILE, segmenter.conf_note))
 
 
 def headline(m: dict, model: Path, report: Path, conf_note: str = "") -> str:

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import json
-import math
-import os
-import time
 from pathlib import Path
 from typing import Any
 
 import click
 
-from skysense.core.errors import ConfigError, DataError, ModelFormatError
+from skysense.core.errors import DataError
+from skysense.core.files import write_json_atomic
+from skysense.metrics.evaluate import at_conf, evaluate_dataset  # noqa: F401  (bench_train)
+from skysense.predictors import build_predictor
 
 #: The rows of the printed table: (label, mask key, box key).
 TABLE_ROWS = (
@@ -22,49 +21,6 @@ TABLE_ROWS = (
     ("mAP50 (COCO integration)", "coco_mAP50", "box_coco_mAP50"),
     ("mAP50-95 (COCO integration)", "coco_mAP50_95", "box_coco_mAP50_95"),
 )
-
-
-def build_predictor(model: str, conf: float, iou: float, imgsz: int | None, max_det: int) -> Any:
-    """The segmenter behind ``--model``: ``classical``, a ``.onnx`` file or a ``.pt`` checkpoint.
-
-    The model modules are imported here, lazily, so ``eval --model classical`` and ONNX
-    evaluation never import torch.
-
-    Raises:
-        DataError: the model file does not exist.
-        ModelFormatError: an unknown model kind, or that kind's runtime is not installed.
-    """
-    if model == "classical":
-        from skysense.inference.classical import ClassicalSegmenter
-
-        return ClassicalSegmenter()
-    path = Path(model)
-    suffix = path.suffix.lower()
-    if suffix not in (".onnx", ".pt"):
-        raise ModelFormatError("expected a .onnx file, a .pt checkpoint or 'classical'", path)
-    if not path.is_file():
-        raise DataError("model file not found", path)
-    if suffix == ".onnx":
-        try:
-            from skysense.inference import Segmenter
-        except ImportError as exc:
-            raise ModelFormatError(f"ONNX models are not available here ({exc})", path) from exc
-        kwargs: dict[str, Any] = {"conf": conf, "iou": iou, "max_det": max_det}
-        if imgsz:
-            kwargs["imgsz"] = imgsz
-        return Segmenter(path, **kwargs)
-    try:
-        from skysense.training.predict import TorchSegmenter
-    except ImportError as exc:
-        hint = ".pt checkpoints need the training extra (pip install skysense[train])"
-        raise ModelFormatError(f"{hint}: {exc}", path) from exc
-    kwargs = {"conf": conf, "iou": iou, "max_det": max_det}
-    if imgsz:
-        kwargs["imgsz"] = imgsz
-    try:
-        return TorchSegmenter(path, **kwargs)
-    except ValueError as exc:  # e.g. an imgsz the network cannot take
-        raise ConfigError(str(exc), path) from exc
 
 
 def operating_conf_of(model: str, predictor: Any) -> tuple[float, str]:
@@ -85,47 +41,6 @@ def operating_conf_of(model: str, predictor: Any) -> tuple[float, str]:
         if found is not None:
             return found, "checkpoint"
     return DEFAULT_CONF, "default"
-
-
-def at_conf(curves: dict[str, Any], conf: float) -> dict[str, float]:
-    """Class-mean mask precision, recall and F1 (IoU 0.5) of the detections above ``conf``.
-
-    Read from the evaluator's curves against confidence, as Ultralytics reads its max-F1
-    figures, so at ``conf_at_max_f1`` these equal ``precision`` and ``recall``.
-    """
-    import numpy as np
-
-    x = np.asarray(curves["x"], float)
-    p = np.array([np.interp(conf, x, c) for c in curves["precision_conf"]])
-    r = np.array([np.interp(conf, x, c) for c in curves["recall_conf"]])
-    f1 = 2 * p * r / np.maximum(p + r, 1e-16)
-    return {k: float(v.mean()) if v.size else 0.0
-            for k, v in (("precision", p), ("recall", r), ("f1", f1))}
-
-
-def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    """Write JSON beside the target, then rename it into place (a crash leaves the old file)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(json.dumps(_jsonable(data), indent=2) + "\n", encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def _jsonable(v: Any) -> Any:
-    """Plain JSON types; NaN and infinities become null."""
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def format_table(metrics: dict[str, Any]) -> str:
@@ -167,45 +82,6 @@ def _operating_lines(metrics: dict[str, Any]) -> list[str]:
         lines.append(f"pixel metrics: the union mask of instances above conf "
                      f"{metrics['pixel_conf']:.3g}")
     return lines
-
-
-def evaluate_dataset(predictor: Any, dataset: Any, names: dict[int, str], pixel_conf: float,
-                     max_det: int, show_progress: bool = True,
-                     by_size: bool = False,
-                     operating_conf: float | None = None) -> dict[str, Any]:
-    """Run ``predictor`` over ``dataset`` (Samples) into one evaluator; adds ``ms_per_image``,
-    with ``by_size`` ``by_size`` (mask AP per COCO area range, pycocotools), and with
-    ``operating_conf`` ``operating_precision, operating_recall, operating_f1`` (:func:`at_conf`)
-    and ``operating_recall_large`` (clouds of at least 32² px found at that conf, mask IoU 0.5).
-    """
-    from skysense.commands._common import progress
-    from skysense.metrics import SegmentationEvaluator, SizeBreakdown
-    from skysense.metrics.recall import OperatingRecall
-
-    ev = SegmentationEvaluator(names, max_det=max_det, pixel_conf=pixel_conf)
-    sizes = SizeBreakdown(max_det) if by_size else None
-    large = OperatingRecall(operating_conf) if operating_conf is not None else None
-    total = len(dataset) if hasattr(dataset, "__len__") else None
-    spent = 0.0
-    items = progress(dataset, total=total, desc="eval", unit="img") if show_progress else dataset
-    for sample in items:
-        t0 = time.perf_counter()
-        pred = predictor(sample.image)
-        spent += time.perf_counter() - t0
-        ev.process(sample, pred)
-        if sizes is not None:
-            sizes.process(sample, pred)
-        if large is not None:
-            large.process(sample, pred)
-    metrics = ev.evaluate()
-    metrics["ms_per_image"] = 1e3 * spent / max(metrics["images"], 1)
-    if operating_conf is not None:
-        at = at_conf(ev.curves("mask"), operating_conf)
-        metrics.update({f"operating_{k}": v for k, v in at.items()})
-        metrics["operating_recall_large"] = large.evaluate()["recall"]
-    if sizes is not None:
-        metrics["by_size"] = sizes.evaluate()
-    return metrics
 
 
 @click.command("eval")

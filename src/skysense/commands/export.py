@@ -29,9 +29,16 @@ import click
 @click.option("--conf", type=float, default=None,
               help="Operating threshold to write as metadata 'conf' (default: the checkpoint's "
                    "validation confidence of maximum mask F1).")
+@click.option("--int8", "int8_data", type=click.Path(), default=None,
+              help="Also quantise to int8 (onnxruntime QDQ, convolutions only), calibrated on "
+                   "this dataset's train images and checked on its val images; --out is then "
+                   "the int8 file.")
+@click.option("--int8-images", type=click.IntRange(min=4), default=64, show_default=True,
+              help="Calibration (and check) images for --int8.")
 def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: bool,
            simplify: bool, half_weights: bool, batch: int, parity_images: tuple[str, ...],
-           tolerance: float, conf: float | None) -> None:
+           tolerance: float, conf: float | None, int8_data: str | None,
+           int8_images: int) -> None:
     """Export a checkpoint to ONNX (YOLOv8-seg layout) and check it against PyTorch.
 
     The ONNX file has input 'images' and outputs 'output0' / 'output1' as Ultralytics
@@ -47,9 +54,18 @@ def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: 
       skysense export --weights best.pt --out cloud.onnx --imgsz 640 --dynamic --simplify
       skysense export --weights best.pt --out cloud-small.onnx --half-weights
       skysense export --weights best.pt --out cloud.onnx --conf 0.3
+      skysense export --weights best.pt --out cloud-int8.onnx --int8 synth
     """
+    from skysense.core.optional import require
+
+    require("torch", "ONNX export")  # one line naming the extra, not a traceback
     from skysense.export.onnx_export import export_onnx
 
+    if int8_data is not None and (dynamic or half_weights):
+        raise click.UsageError("--int8 needs a static float32 export: no --dynamic/--half-weights")
+    final = Path(out_path)
+    if int8_data is not None:  # the float export is the int8 file's reference, kept aside
+        out_path = str(final.with_name(f".{final.stem}.float.onnx"))
     res = export_onnx(weights, out_path, imgsz=imgsz, opset=opset, dynamic=dynamic,
                       simplify=simplify, batch=batch, half_weights=half_weights,
                       real_images=[Path(p) for p in parity_images] or None, tolerance=tolerance,
@@ -58,8 +74,23 @@ def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: 
         click.echo(line)
     click.echo(_conf_line(res.conf, res.conf_source, weights))
     h, w = res.imgsz
+    if int8_data is not None:
+        _int8(res.path, final, int8_data, int8_images)
+        return
     click.echo(f"wrote {res.path} ({h}x{w}, opset {opset}{', dynamic' if dynamic else ''}): "
                "parity passed")
+
+
+def _int8(float_path: Path, out: Path, data: str, n: int) -> None:
+    from skysense.export.quantize import dataset_images, quantize_int8
+
+    try:
+        q = quantize_int8(float_path, out, dataset_images(data, "train", n),
+                          check_images=dataset_images(data, "val", n))
+    finally:
+        float_path.unlink(missing_ok=True)
+    click.echo(f"wrote {q.path} (int8, {q.bytes / 1e6:.1f} MB, calibrated on {q.calib_images} "
+               f"images): cloud masks match the float model's to pixel IoU {q.mask_iou:.3f}")
 
 
 def _conf_line(conf: float | None, source: str, weights: str) -> str:

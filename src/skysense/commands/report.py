@@ -1,4 +1,4 @@
-"""``skysense report``: rebuild a run's plots and report.html from its files."""
+"""``skysense report``: rebuild a run's plots and report.html, or a campaign's comparison page."""
 
 from __future__ import annotations
 
@@ -18,15 +18,33 @@ def report(run_dir: Path, bag: Path | None) -> None:
 
     Reads config.yaml, iterations.csv, metrics.json and grid.npz only (and samples.npz for
     --bag), so a run copied from another machine (or an older version) can be re-plotted.
+    On a campaign folder (skysense campaign) it rebuilds the comparison page,
+    CAMPAIGN/report.html, from summary.json and the runs' iterations.csv.
 
     \b
     Examples:
       skysense report runs/c250
       skysense report runs/c250 --bag runs/c250-bag
+      skysense report runs/ablation          # a campaign folder
     """
     from skysense.report import build_report
 
-    page = build_report(run_dir)
-    click.echo(str(page))
+    if (run_dir / "summary.json").is_file() and not (run_dir / "metrics.json").is_file():
+        from skysense.campaign import read_summary
+        from skysense.report.campaign_page import build_campaign_page
+
+        if bag is not None:
+            raise click.UsageError("--bag applies to a run folder, not to a campaign")
+        click.echo(str(build_campaign_page(run_dir, read_summary(run_dir))))
+        return
+
+    from skysense.core.files import staged_folder
+    from skysense.formats.run import METRICS_FILE, REPORT_FILE
+    from skysense.report.page import check_run_folder
+
+    check_run_folder(run_dir)
+    with staged_folder(run_dir, METRICS_FILE, "run", keep=True) as staged:
+        build_report(staged)  # in a copy of the run (hard links), swapped in whole
+    click.echo(str(run_dir / REPORT_FILE))
     if bag is not None:
         write_bag(run_dir, bag)

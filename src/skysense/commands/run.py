@@ -50,7 +50,9 @@ from skysense.commands.bags import BAG_OUT, write_bag
     metavar="N,E,D",
     help="Known wind at flight level, m/s (north, east, down): removed from cloud motion.",
 )
-@click.option("--out", required=True, type=click.Path(path_type=Path), help="Run folder to write.")
+@click.option("--out", required=True, type=click.Path(path_type=Path),
+              help="Run folder to write: new, empty, or an earlier run (replaced whole, at the "
+                   "end; any other folder is refused).")
 @click.option("--max-frames", type=int, default=None, help="Stop after this many frames.")
 @click.option("--threads", type=int, default=None, help="onnxruntime threads (default: all cores).")
 @click.option(
@@ -83,7 +85,9 @@ def run(
     """Estimate cloud positions over a clip into occupancy grids, and report.
 
     Writes RUN/config.yaml, iterations.csv (one row per sample frame), metrics.json,
-    grid.npz, grid.bt / grid.ot (OctoMap, ENU axes), plots/*.png and report.html.
+    grid.npz, grid.bt / grid.ot (OctoMap, ENU axes), plots/*.png and report.html. The run
+    is built beside RUN and swapped in whole when it is complete: a run that fails or is
+    killed leaves the earlier RUN as it was.
 
     \b
     Examples:
@@ -124,6 +128,11 @@ def run(
     segmenter = _segmenter(model, conf, threads) if source == "model" else None
     if max_frames is not None and max_frames < 1:
         raise ConfigError(f"--max-frames must be >= 1, got {max_frames}")
+    finish = None
+    if not no_report:
+        from skysense.report import build_report
+
+        finish = build_report
     result = run_clip(
         clip,
         out,
@@ -132,11 +141,8 @@ def run(
         mask_source=source,
         rng=np.random.default_rng(seed),
         max_frames=max_frames,
+        finish=finish,
     )
-    if not no_report:
-        from skysense.report import build_report
-
-        build_report(out)
     m = result.metrics
     click.echo(
         f"{out}: {m['sample_frames']} sample frames, {m['frames_skipped']} frames skipped, "
@@ -150,17 +156,14 @@ def run(
 
 def _segmenter(model: str | None, conf: float | None, threads: int | None):
     """The ``--model`` segmenter (the shipped one by default), said on stderr."""
+    from skysense.inference.sources import open_segmenter
+
+    seg = open_segmenter(model, conf, threads)
     if model == "classical":
-        from skysense.inference.classical import ClassicalSegmenter
-
         click.echo("model: classical", err=True)
-        return ClassicalSegmenter()
-    from skysense.core.paths import shipped_model
-    from skysense.inference.segmenter import Segmenter
-
-    seg = Segmenter(model if model is not None else shipped_model(), conf=conf, threads=threads)
-    click.echo(f"model: {seg.path}{' (shipped)' if model is None else ''}, {seg.conf_note}",
-               err=True)
+    else:
+        click.echo(f"model: {seg.path}{' (shipped)' if model is None else ''}, {seg.conf_note}",
+                   err=True)
     return seg
 
 

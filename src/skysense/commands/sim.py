@@ -6,6 +6,12 @@ import click
 
 from skysense.commands._common import SIZE, progress
 
+#: render on a Dask cluster (skysense.engine); the files are those of a local render
+SCHEDULER = click.option(
+    "--scheduler", default=None, metavar="ADDRESS",
+    help="Render on the Dask cluster at ADDRESS (tcp://HOST:8786) instead of local processes; "
+    "OUT must be on storage every worker mounts at the same path. Same files as locally.")
+
 
 @click.group("sim")
 def sim() -> None:
@@ -63,6 +69,7 @@ def sim() -> None:
     metavar="NAME",
     help="Leave-one-style-out: train on --styles without NAME, validate on NAME alone.",
 )
+@SCHEDULER
 def dataset_cmd(
     out: str,
     n: int,
@@ -74,6 +81,7 @@ def dataset_cmd(
     styles: str | None,
     val_styles: str | None,
     hold_out: str | None,
+    scheduler: str | None,
 ) -> None:
     """Render random airborne stills with exact masks, in the MLAD-C layout.
 
@@ -91,6 +99,7 @@ def dataset_cmd(
       skysense sim dataset --out rough --n 200 --styles clouds,sea,snow,sensor
       skysense sim dataset --out loso-towering --n 1300 --hold-out towering
       skysense sim dataset --out xval --n 400 --styles cumulus,puffy --val-styles backlit
+      skysense sim dataset --out /shared/synth --n 100000 --scheduler tcp://head:8786
     """
     from skysense.sim import render_dataset
     from skysense.sim.styles import hold_out as split_styles
@@ -99,18 +108,21 @@ def dataset_cmd(
         if val_styles is not None:
             raise click.UsageError("--hold-out and --val-styles exclude each other")
         styles, val_styles = split_styles(styles or "all", hold_out)
-    summary = render_dataset(
-        out,
-        n,
-        size=size,
-        seed=seed,
-        val_frac=val_frac,
-        channels=channels,
-        workers=workers,
-        progress=_bar("images"),
-        styles=styles,
-        val_styles=val_styles,
-    )
+    from skysense.engine.mapping import render_on
+
+    with render_on(scheduler, out):
+        summary = render_dataset(
+            out,
+            n,
+            size=size,
+            seed=seed,
+            val_frac=val_frac,
+            channels=channels,
+            workers=workers,
+            progress=_bar("images"),
+            styles=styles,
+            val_styles=val_styles,
+        )
     click.echo(
         f"wrote {summary.train} train + {summary.val} val images, {summary.instances} cloud "
         f"polygons to {summary.root}"
@@ -156,6 +168,7 @@ def styles_cmd() -> None:
 @click.option(
     "--workers", default=None, type=click.IntRange(1), help="Processes [default: all cores]."
 )
+@SCHEDULER
 def clip_cmd(
     out: str,
     scenario: str,
@@ -165,6 +178,7 @@ def clip_cmd(
     max_frames: int | None,
     seed: int | None,
     workers: int | None,
+    scheduler: str | None,
 ) -> None:
     """Render a cloud-approach clip with poses, masks and ground-truth volumes.
 
@@ -176,13 +190,17 @@ def clip_cmd(
       skysense sim clip --scenario paper-approach --speed-kt 250 --out clip250
       skysense sim clip --scenario paper-approach --speed-kt 70 --max-frames 600 --out clip70
       skysense sim clip --scenario my-scenario.yaml --size 400x300 --out small
+      skysense sim clip --out /shared/clip250 --speed-kt 250 --scheduler tcp://head:8786
     """
     from skysense.sim import load_scenario, render_clip
 
     s = load_scenario(
         scenario, speed_kt=speed_kt, fps=fps, size=size, max_frames=max_frames, seed=seed
     )
-    summary = render_clip(s, out, workers=workers, progress=_bar("frames"))
+    from skysense.engine.mapping import render_on
+
+    with render_on(scheduler, out):
+        summary = render_clip(s, out, workers=workers, progress=_bar("frames"))
     click.echo(
         f"wrote {summary.frames} frames ({summary.duration_s:.1f} s at {s.speed_kt:g} kt) to "
         f"{summary.root}"

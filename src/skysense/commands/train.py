@@ -58,6 +58,9 @@ def train(
     every epoch; --resume continues with the same recipe (a checkpoint of another model
     config is refused).
     """
+    from skysense.core.optional import require
+
+    require("torch", "training")  # one line naming the extra, not a traceback
     from skysense.training.config import load_train_config
     from skysense.training.trainer import train as run_training
 

@@ -17,12 +17,14 @@ from typing import Any, TypeVar
 import yaml
 
 from skysense.core.errors import ConfigError
+from skysense.core.yamlsafe import safe_load_bounded
 
 T = TypeVar("T")
 
 
 def read_yaml(path: str | Path) -> Any:
-    """Read a YAML file with ``safe_load``; a missing or malformed file is a ConfigError."""
+    """Read a YAML file with ``safe_load`` (aliases on a budget: ``core.yamlsafe``); a missing
+    or malformed file, or an alias bomb, is a ConfigError."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError("file not found", p)
@@ -31,7 +33,11 @@ def read_yaml(path: str | Path) -> Any:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read: {exc}", p) from exc
     try:
-        return yaml.safe_load(text)
+        return safe_load_bounded(text)
+    except ConfigError as exc:  # an alias bomb
+        raise ConfigError(exc.message, p) from None
+    except RecursionError:
+        raise ConfigError("YAML nested too deeply", p) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""

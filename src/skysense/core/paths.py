@@ -13,7 +13,7 @@ REPO_CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 PACKAGE_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 #: The segmentation model shipped in the package, trained by ``skysense train`` on
 #: ``skysense sim`` data (recipe configs/train/demo.yaml; README, "The shipped model").
-SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "assets" / "skysense-cloud-n.onnx"
+SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "assets" / "skysense-cloud.onnx"
 
 
 def shipped_model() -> Path:

@@ -7,6 +7,7 @@ through it torch), and are loaded on first use.
 
 from typing import Any
 
+from skysense.core.problems import Problem
 from skysense.datasets.augment_config import (
     ALLOWED_TRANSFORMS,
     AugmentConfig,
@@ -14,10 +15,9 @@ from skysense.datasets.augment_config import (
     load_augment_config,
 )
 from skysense.datasets.check import CheckReport, check_dataset, first_problems, inspect_dataset
-from skysense.datasets.clipcheck import check_clip
+from skysense.datasets.clips import check_clip
 from skysense.datasets.convert import convert_dataset
 from skysense.datasets.dsyaml import DatasetYaml, parse_dataset_yaml, read_dataset_yaml
-from skysense.datasets.images import read_image, read_mask
 from skysense.datasets.labels import LabelError, LabelInstance, parse_labels, scan_labels
 from skysense.datasets.layout import resolve_layout, split_indices
 from skysense.datasets.loader import SegmentationDataset, load_sample, open_dataset
@@ -29,11 +29,11 @@ from skysense.datasets.polygons import (
     polygon_to_mask,
     polygons_to_mask,
 )
-from skysense.datasets.problems import Problem
 from skysense.datasets.sample import Sample
 from skysense.datasets.split import split_dataset
 from skysense.datasets.toy import make_toy_dataset, make_toy_sample
 from skysense.datasets.writers import label_lines, write_dataset_yaml, write_image, write_sample
+from skysense.formats.images import read_image, read_mask
 
 _LAZY = {"Augmenter": "skysense.datasets.augment", "build_augmenter": "skysense.datasets.augment",
          "augment_dataset": "skysense.datasets.augment"}

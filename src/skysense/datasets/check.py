@@ -22,11 +22,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from skysense.core.errors import DataError
-from skysense.datasets.images import read_image, read_mask
+from skysense.core.problems import Problem
 from skysense.datasets.labels import read_label_text, scan_labels
 from skysense.datasets.layout import Entry, Layout, Source, resolve_layout
+from skysense.datasets.loader import coco_instances
 from skysense.datasets.polygons import denormalize_polygon, mask_to_instances, polygons_to_mask
-from skysense.datasets.problems import Problem
+from skysense.formats.images import read_image, read_mask
 
 
 @dataclass
@@ -83,6 +84,8 @@ class _EntryResult:
 
 
 def _pairing_problems(entry: Entry, src: Source) -> list[Problem]:
+    if entry.coco is not None:
+        return []
     if entry.label is None and entry.mask is None:
         return [Problem(entry.image, "image without label or mask")]
     if entry.label is None and src.label_dir is not None:
@@ -129,6 +132,12 @@ def _check_entry(entry: Entry, src: Source, num_classes: int) -> _EntryResult:
                 polys = [denormalize_polygon(i.points, *res.size) for i in insts]
         except DataError as exc:
             res.problems.append(Problem(entry.label, exc.message))
+    if entry.coco is not None and res.size is not None:
+        try:
+            masks = coco_instances(entry, (res.size[1], res.size[0]))[0]
+            res.instances, res.cloud_px = len(masks), int(masks.any(axis=0).sum())
+        except DataError as exc:
+            res.problems.append(Problem(exc.path or entry.image, exc.message))
     mask = _read_checked_mask(entry, res.size, res) if entry.mask is not None else None
     if mask is not None:
         res.cloud_px = int(mask.sum())
@@ -205,13 +214,3 @@ def first_problems(problems: list[Problem], n: int = 5) -> str:
     shown = "; ".join(str(p) for p in problems[:n])
     more = f" (and {len(problems) - n} more; run skysense data check)" if len(problems) > n else ""
     return f"{len(problems)} problem(s): {shown}{more}"
-
-
-def is_clip_path(path: str | Path) -> bool:
-    """Whether a path is a clip folder (or its clip.yaml) rather than a dataset."""
-    p = Path(path)
-    return (
-        p.name == "clip.yaml"
-        or (p.is_dir() and (p / "clip.yaml").is_file())
-        or (p.is_dir() and (p / "meta.csv").is_file() and (p / "frames").is_dir())
-    )

@@ -64,7 +64,7 @@ def _unique(entries: list[Entry], split: str) -> None:
 def _dataset_channels(layout: Layout, entries: Iterable[Entry]) -> int:
     if layout.channels is not None:
         return layout.channels
-    from skysense.datasets.images import read_image
+    from skysense.formats.images import read_image
 
     first = next(iter(entries), None)
     return 3 if first is None or read_image(first.image).ndim == 3 else 1

@@ -4,7 +4,9 @@ Keys used: ``path`` (the dataset root; relative to the yaml's folder, or absolut
 ``train`` / ``val`` / ``test`` (a folder, a ``.txt`` list of images, or a list of those,
 relative to ``path``), ``names`` (a list of strings or a mapping ``0..n-1 -> string``),
 ``nc`` (optional, must equal the number of names), ``channels`` (optional, 1 or 3). Other
-keys (``download`` ...) are ignored, as Ultralytics does.
+keys (``download`` ...) are ignored, as Ultralytics does, unless they look like a misspelt
+key of ours (``trian:``): that is an error with "did you mean", since a misspelt split
+would otherwise be silently empty.
 
 One deliberate leniency, so the published MLAD-C yaml reads unchanged wherever the dataset
 was unpacked: when ``path`` does not exist (an absolute path on the authors' machine) but a
@@ -13,16 +15,19 @@ split entry exists relative to the yaml's own folder, that one is used and a not
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from skysense.core.errors import DataError
+from skysense.core.errors import ConfigError, DataError
+from skysense.core.yamlsafe import safe_load_bounded
 
 #: the yaml names looked for at a dataset root, in this order.
 YAML_NAMES = ("mladc.yaml", "dataset.yaml", "data.yaml")
 SPLIT_KEYS = ("train", "val", "test")
+KNOWN_KEYS = ("path", *SPLIT_KEYS, "names", "nc", "channels")
 _NOT_DATASET_YAMLS = ("clip.yaml", "truth.yaml")
 
 
@@ -129,6 +134,16 @@ def _resolve_entries(
     return out
 
 
+def _misspelt_keys(data: dict, path: Path) -> None:
+    """Refuse a key that is not ours but close to one of ours (a typo, not a foreign key)."""
+    for key in data:
+        if str(key) in KNOWN_KEYS:
+            continue
+        near = difflib.get_close_matches(str(key), KNOWN_KEYS, n=1, cutoff=0.7)
+        if near:
+            raise DataError(f"unknown key '{key}', did you mean '{near[0]}'?", path)
+
+
 def parse_dataset_yaml(text: str, path: str | Path) -> DatasetYaml:
     """Parse dataset-yaml text (see the module docstring).
 
@@ -138,7 +153,9 @@ def parse_dataset_yaml(text: str, path: str | Path) -> DatasetYaml:
     """
     path = Path(path)
     try:
-        data = yaml.safe_load(text)
+        data = safe_load_bounded(text)
+    except ConfigError as exc:  # an alias bomb
+        raise DataError(exc.message, path) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""
@@ -148,6 +165,7 @@ def parse_dataset_yaml(text: str, path: str | Path) -> DatasetYaml:
         raise DataError(f"invalid YAML ({type(exc).__name__}: {exc})", path) from exc
     if not isinstance(data, dict):
         raise DataError(f"a dataset yaml must be a mapping, got {type(data).__name__}", path)
+    _misspelt_keys(data, path)
     names = _parse_names(data, path)
     yaml_dir = path.parent.absolute()
     base = data.get("path")

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from skysense.core.errors import DataError
-from skysense.datasets.problems import Problem
+from skysense.core.problems import Problem
 
 #: how far outside [0, 1] a normalised coordinate may lie (rounding by other tools) before
 #: it is an error; such values are clipped into [0, 1].

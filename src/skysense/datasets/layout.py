@@ -9,6 +9,8 @@ Three layouts (DESIGN.md "Segmentation datasets"):
   no yaml (one class, ``cloud``).
 - ``pairs``: ``images/`` with ``masks/`` and/or ``labels/`` at the root and no split
   (``full_hd_mladc``, MLSD-C); split on the fly with ``split_indices``.
+- ``coco``: ``annotations/instances_SPLIT.json`` (what ``data convert --to coco`` writes, or
+  COCO's own layout); see ``datasets.coco``.
 
 Only directory listings happen here (``os.scandir``), never image reads, so opening a
 5,488-image dataset takes milliseconds.
@@ -24,9 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from skysense.core.errors import DataError
+from skysense.core.problems import Problem
+from skysense.datasets import coco
 from skysense.datasets.dsyaml import DatasetYaml, find_dataset_yaml, read_dataset_yaml
-from skysense.datasets.images import IMAGE_SUFFIXES
-from skysense.datasets.problems import Problem
+from skysense.formats.images import IMAGE_SUFFIXES
 
 DEFAULT_NAMES = ("cloud",)
 
@@ -40,6 +43,7 @@ class Entry:
     image: Path
     label: Path | None = None
     mask: Path | None = None
+    coco: tuple[Path, int] | None = None  #: (instances JSON, image id) for the COCO layout
 
 
 @dataclass
@@ -61,7 +65,7 @@ class Layout:
     """What a dataset path holds.
 
     Attributes:
-        kind: ``"yaml"``, ``"splits"`` or ``"pairs"``.
+        kind: ``"yaml"``, ``"splits"``, ``"pairs"`` or ``"coco"``.
         root: the dataset folder.
         names: the class names.
         channels: the declared channel count (yaml ``channels``), or None.
@@ -92,7 +96,9 @@ def _files_by_stem(folder: Path | None, suffixes: Iterable[str]) -> dict[str, li
     suffixes = tuple(suffixes)
     with os.scandir(folder) as it:
         for de in it:
-            if de.name.startswith(".") or not de.is_file():
+            # a broken symlink is kept, so that reading it names it instead of skipping it
+            dangling = de.is_symlink() and not os.path.exists(de.path)
+            if de.name.startswith(".") or not (de.is_file() or dangling):
                 continue
             p = Path(de.path)
             if p.suffix.lower() in suffixes:
@@ -187,6 +193,29 @@ def _from_yaml(yaml_path: Path) -> Layout:
     return layout
 
 
+def _from_coco(root: Path) -> Layout:
+    """One source per instances JSON; an image record without its file is a problem."""
+    indexes = [coco.read_index(f) for f in coco.annotation_files(root)]
+    names = indexes[0].names or DEFAULT_NAMES
+    layout = Layout("coco", root, names, None, None, [])
+    for ix in indexes:
+        layout.problems.extend(ix.problems)
+        if ix.names != indexes[0].names:
+            layout.problems.append(Problem(ix.file, f"categories {list(ix.names)} differ from "
+                                           f"{indexes[0].file.name}'s {list(names)}"))
+        src = Source(ix.split, ix.file)
+        split_name = ix.file.stem[len("instances_"):]
+        for image_id, im in sorted(ix.images.items(), key=lambda kv: str(kv[1]["file_name"])):
+            img = coco.find_image(root, split_name, str(im["file_name"]))
+            if img is None:
+                layout.problems.append(Problem(ix.file, f"image {im['file_name']!r} "
+                                               f"(id {image_id}) not found"))
+                continue
+            src.entries.append(Entry(img.stem, ix.split, img, coco=(ix.file, image_id)))
+        layout.sources.append(src)
+    return layout
+
+
 def resolve_layout(path: str | Path) -> Layout:
     """Find out what a dataset path is and list its files (no image is read).
 
@@ -213,6 +242,8 @@ def resolve_layout(path: str | Path) -> Layout:
     yaml_path = find_dataset_yaml(path)
     if yaml_path is not None:
         return _from_yaml(yaml_path)
+    if coco.annotation_files(path):
+        return _from_coco(path)
     splits = [s for s in ("train", "val") if (path / s).is_dir()]
     if splits:
         layout = Layout(

@@ -15,11 +15,17 @@ from typing import overload
 import numpy as np
 
 from skysense.core.errors import DataError
-from skysense.datasets.images import read_image, read_mask
+from skysense.datasets import coco
 from skysense.datasets.labels import read_label_file
 from skysense.datasets.layout import Entry, Layout, resolve_layout, split_indices
-from skysense.datasets.polygons import denormalize_polygon, mask_to_instances, polygon_to_mask
+from skysense.datasets.polygons import (
+    denormalize_polygon,
+    mask_to_instances,
+    mask_to_polygons,
+    polygon_to_mask,
+)
 from skysense.datasets.sample import Sample
+from skysense.formats.images import read_image, read_mask
 
 SPLITS = ("train", "val", "all")
 
@@ -57,6 +63,8 @@ def load_sample(
             )
         masks, polygons = mask_to_instances(m, min_area, epsilon_px)
         classes = np.zeros(len(polygons), dtype=np.int64)
+    elif entry.coco is not None:
+        masks, classes, polygons = coco_instances(entry, (h, w), epsilon_px)
     else:
         raise DataError("image has neither a label file nor a mask", entry.image)
     return Sample(
@@ -69,6 +77,26 @@ def load_sample(
         label_path=entry.label,
         extra={"stem": entry.stem, "split": entry.split},
     )
+
+
+def coco_instances(
+    entry: Entry, size: tuple[int, int], epsilon_px: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """A COCO entry's instance masks, class ids and traced polygons (one per annotation).
+
+    Raises:
+        DataError: an undecodable segmentation, or an image of another size than its record.
+    """
+    ann_file, image_id = entry.coco
+    masks, classes = coco.instance_masks(coco.read_index(ann_file), image_id)
+    if masks.shape[1:] != size:
+        raise DataError(f"image is {size[1]}x{size[0]} but its COCO record says "
+                        f"{masks.shape[2]}x{masks.shape[1]}", entry.image)
+    polygons = []
+    for m in masks:  # the largest traced region stands for the instance in the YOLO view
+        polys = mask_to_polygons(m, min_area=0.0, epsilon_px=epsilon_px)
+        polygons.append(max(polys, key=len) if polys else np.zeros((0, 2)))
+    return masks, classes, polygons
 
 
 class SegmentationDataset(Sequence[Sample]):

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -14,6 +11,7 @@ import numpy as np
 import yaml
 
 from skysense.core.errors import DataError
+from skysense.core.files import staged_folder, write_text_atomic
 from skysense.datasets.polygons import normalize_polygon
 
 SPLITS = ("train", "val")
@@ -47,7 +45,7 @@ def staged_output(out: str | Path) -> Iterator[Path]:
     """Build a dataset in a hidden sibling folder and move it to ``out`` only when complete.
 
     A reader never sees a half-written dataset, and an error (or Ctrl-C) leaves nothing
-    behind: the staging folder is removed and ``out`` is untouched.
+    behind: the staging folder is removed and ``out`` is untouched (``core.files``).
 
     Raises:
         DataError: ``out`` exists already (nothing is overwritten).
@@ -55,14 +53,8 @@ def staged_output(out: str | Path) -> Iterator[Path]:
     out = Path(out)
     if out.exists():
         raise DataError("exists already; choose another --out or remove it first", out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".partial"))
-    try:
+    with staged_folder(out, "dataset.yaml", "dataset") as tmp:
         yield tmp
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def write_image(path: Path, image: np.ndarray) -> None:
@@ -103,17 +95,18 @@ def write_sample(
 def write_dataset_yaml(
     root: Path, names: Sequence[str], filename: str = "dataset.yaml", channels: int = 3
 ) -> Path:
-    """Write the Ultralytics dataset yaml (``path``, ``train``, ``val``, ``names``, ``channels``).
+    """Write the Ultralytics dataset yaml (``train``, ``val``, ``names``, ``channels``).
 
-    ``path: .`` means the yaml's own folder, so the dataset can be moved as a whole.
+    No ``path``: Ultralytics then takes the yaml's own folder as the root (skysense does too),
+    so the dataset trains from any working directory and can be moved as a whole. (``path: .``
+    would be resolved against the working directory by Ultralytics.)
     """
     data = {
-        "path": ".",
         "train": "train/images",
         "val": "val/images",
         "names": {i: n for i, n in enumerate(names)},
         "channels": int(channels),
     }
     p = Path(root) / filename
-    p.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    write_text_atomic(p, yaml.safe_dump(data, sort_keys=False))
     return p

@@ -1,6 +1,6 @@
 """PyTorch checkpoint -> ONNX in Ultralytics' YOLOv8-seg layout, with metadata and a parity proof.
 
-The file is written aside (``.NAME.tmp``), checked against the checkpoint's model with
+The file is written aside (``core.files.aside_path``), checked against the checkpoint's model with
 onnxruntime (:mod:`skysense.export.parity`), and only then moved into place, so a failed export
 never replaces a good file. Layout, names and metadata follow ``skysense.formats.model``
 (reference/yolov8-seg-format.md sections 1.6 and 2): input ``images`` (N, C, H, W) float32 in
@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from skysense.core.errors import ConfigError, ModelFormatError
+from skysense.core.files import write_via
 from skysense.export.half_weights import HALF_RTOL, store_weights_fp16
 from skysense.export.operating_point import export_conf
 from skysense.export.parity import DEFAULT_TOLERANCE, RTOL, ParityReport, check_parity
@@ -111,14 +112,14 @@ def parity_inputs(channels: int, imgsz: tuple[int, int], real_images: list[Path]
     ``real_images`` are files; without them, toy cloud images from skysense.datasets stand in
     (labelled ``toy``), so the check always sees image-like inputs with structure and padding.
     """
-    from skysense.inference.segmenter import load_image  # torch-free image reader
+    from skysense.formats.images import read_image  # the one image reader
 
     batches: dict[str, list[np.ndarray]] = {
         "random": [rng.random((channels, *imgsz), dtype=np.float32) for _ in range(n_random)]}
     images: list[np.ndarray] = []
     kind = "real"
     for p in real_images or []:
-        images.append(load_image(p))
+        images.append(read_image(p))
     if not images:
         from skysense.datasets.toy import make_toy_sample
 
@@ -224,9 +225,10 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
     op_conf, conf_source = export_conf(ckpt, conf)
     metadata = build_metadata(ckpt, cfg, hw, batch, args, op_conf)
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    try:
+    reports: list[ParityReport] = []
+
+    def write(tmp: Path) -> None:
+        """Export into ``tmp`` and prove it; an exception leaves ``out`` as it was."""
         _torch_export(model, tmp, cfg.in_channels, hw, batch, opset, dynamic)
         proto = onnx.load(str(tmp))
         if simplify:
@@ -253,7 +255,8 @@ def export_onnx(weights: str | os.PathLike, out: str | os.PathLike,
             raise ModelFormatError(
                 f"export failed its parity check: {worst} differ by {report.max_abs[worst]:.3g} "
                 f"> bound {report.bound(worst):.3g} (onnxruntime vs PyTorch)", out)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+        reports.append(report)
+
+    write_via(out, write, ".onnx")
+    report = reports[0]
     return ExportResult(out, report, metadata, hw, op_conf, conf_source)

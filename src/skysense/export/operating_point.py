@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from skysense.core.errors import ConfigError, ModelFormatError, SkysenseError
+from skysense.core.files import write_bytes_atomic
 from skysense.formats.model import CONF_KEY, CONF_METRIC, check_conf, conf_from_metrics
 
 #: The metadata key holding the training-time metrics (JSON).
@@ -119,12 +120,7 @@ def set_model_conf(path: str | os.PathLike, conf: float | None = None,
     if CONF_KEY not in {p.key for p in proto.metadata_props}:
         proto.metadata_props.add(key=CONF_KEY, value=str(value))
     dst = Path(out) if out is not None else src
-    tmp = dst.with_name(f".{dst.name}.tmp")
-    try:
-        onnx.save(proto, str(tmp))
-        os.replace(tmp, dst)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_bytes_atomic(dst, proto.SerializeToString())
     return value
 
 

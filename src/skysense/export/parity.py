@@ -81,14 +81,11 @@ def check_parity(model, onnx_path: str | Path, batches: dict[str, list[np.ndarra
         threads: onnxruntime intra-op threads.
         rtol: the relative part of each bound (``RTOL``; looser for float16-stored weights).
     """
-    import onnxruntime as ort
     import torch
 
-    opts = ort.SessionOptions()
-    opts.log_severity_level = 3
-    if threads:
-        opts.intra_op_num_threads = threads
-    sess = ort.InferenceSession(str(onnx_path), opts, providers=["CPUExecutionProvider"])
+    from skysense.formats.onnx_session import open_session
+
+    sess = open_session(onnx_path, threads)  # telemetry off
     in_name = sess.get_inputs()[0].name
     fixed_batch = sess.get_inputs()[0].shape[0]
     report = ParityReport(max_abs=dict.fromkeys(PARTS, 0.0), tolerance=tolerance,

@@ -1,4 +1,4 @@
-"""DESIGN.md's formats as code: clips now; the model contract and run folder as they land."""
+"""DESIGN.md's formats as code: clips, images, the model contract and the run folder."""
 
 from skysense.formats.clip import (
     CLIP_FORMAT,
@@ -6,8 +6,8 @@ from skysense.formats.clip import (
     Clip,
     ClipInfo,
     TruthCloud,
-    check_meta_times,
     clip_yaml_dict,
+    inspect_clip,
     meta_csv_text,
     parse_clip_yaml,
     parse_truth,
@@ -16,19 +16,25 @@ from skysense.formats.clip import (
     write_clip_header,
     write_text_atomic,
 )
+from skysense.formats.images import probe_image, read_image, read_mask
+from skysense.formats.segmentation import Segmentation
 
 __all__ = [
     "CLIP_FORMAT",
     "META_COLUMNS",
     "Clip",
     "ClipInfo",
+    "Segmentation",
     "TruthCloud",
-    "check_meta_times",
     "clip_yaml_dict",
+    "inspect_clip",
     "meta_csv_text",
     "parse_clip_yaml",
     "parse_truth",
+    "probe_image",
     "read_clip",
+    "read_image",
+    "read_mask",
     "read_meta_csv",
     "write_clip_header",
     "write_text_atomic",

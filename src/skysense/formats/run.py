@@ -1,7 +1,8 @@
 """The run folder of ``skysense run`` (DESIGN.md "Runs") as code: file names, columns, I/O.
 
-Every file is written aside and moved into place, so an interrupted run never leaves half a
-file, and ``skysense report`` can rebuild the plots and page from these files alone.
+Every file is written aside and moved into place (``core.files``), and the whole folder is
+staged and swapped in by ``inference.runner``, so an interrupted run never leaves half a file
+or a mix of two runs; ``skysense report`` can rebuild the plots and page from these files.
 """
 
 from __future__ import annotations
@@ -10,14 +11,13 @@ import csv
 import io
 import json
 import math
-import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from skysense.core.errors import DataError
-from skysense.formats.clip import aside_path, write_text_atomic
+from skysense.core.files import write_json_atomic, write_via
 
 CONFIG_FILE = "config.yaml"
 ITERATIONS_FILE = "iterations.csv"
@@ -125,25 +125,11 @@ def read_iterations_csv(path: str | Path) -> list[dict[str, float]]:
         raise DataError(f"not a number: {exc}", p) from exc
 
 
-def _plain(v: object) -> object:
-    if isinstance(v, (np.floating, float)):
-        return None if not math.isfinite(float(v)) else float(v)
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
-
-
 def write_metrics_json(path: str | Path, metrics: Mapping[str, object]) -> None:
     """Write metrics.json (NaN and inf become null; every ``METRICS_KEYS`` key present)."""
     data = {k: None for k in METRICS_KEYS}
-    data.update({k: _plain(v) for k, v in metrics.items()})
-    write_text_atomic(Path(path), json.dumps(data, indent=2) + "\n")
+    data.update(metrics)
+    write_json_atomic(path, data)
 
 
 def read_metrics_json(path: str | Path) -> dict:
@@ -157,15 +143,8 @@ def read_metrics_json(path: str | Path) -> dict:
 
 def write_npz_atomic(path: str | Path, arrays: Mapping[str, np.ndarray]) -> None:
     """Write a compressed .npz aside and move it into place."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = aside_path(p, ".npz")
-    try:
-        np.savez_compressed(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_via(path, lambda tmp: np.savez_compressed(
+        tmp, **{k: np.asarray(v) for k, v in arrays.items()}), ".npz")
 
 
 def read_grid_npz(path: str | Path) -> dict[str, np.ndarray]:

@@ -34,7 +34,7 @@ import cv2
 import numpy as np
 
 from skysense.core.errors import ConfigError, ShapeError
-from skysense.inference.result import Segmentation
+from skysense.formats.segmentation import Segmentation
 from skysense.metrics.matching import masks_to_boxes
 
 

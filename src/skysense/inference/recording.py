@@ -14,11 +14,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from skysense.core.errors import DataError
 from skysense.formats.clip import Clip
 from skysense.inference.frame_view import draw_frame_view
 from skysense.inference.pipeline import Pipeline, Update
 from skysense.metrics.estimation import cells_vs_truth, nearest_centre_distance, outlier_bins
+from skysense.metrics.truth import truth_drift
 
 SNAPSHOT_DISTANCES_M = (12000.0, 8000.0, 4000.0)  #: the paper's figure 11 shows 12 and 8 km
 SNAPSHOT_TOLERANCE_M = 1500.0
@@ -35,28 +35,30 @@ def current_rss_mb() -> float:
 
 
 def peak_rss_mb() -> float:
-    """This process's peak resident memory, MiB."""
+    """This process's peak resident memory, MiB, since it started or since ``reset_peak_rss``.
+
+    Linux's VmHWM, which ``reset_peak_rss`` can reset, so a campaign worker that runs many
+    runs reports each run's own peak; ru_maxrss (never reset) where /proc is missing.
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):
+        pass
     kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return kb / 1024.0 if sys.platform != "darwin" else kb / 2**20
 
 
-def truth_drift(clip: Clip) -> tuple[np.ndarray, float]:
-    """How the truth boxes move: clip.yaml's optional ``wind_ned`` (m/s) from the time its
-    ``sim.truth_time_s`` (default 0) names; no drift when the clip says nothing.
-
-    Only the scoring uses this: the pipeline knows wind only through its own configuration.
-    """
-    wind = clip.info.extra.get("wind_ned")
-    sim = clip.info.extra.get("sim")
-    t0 = sim.get("truth_time_s", 0.0) if isinstance(sim, dict) else 0.0
+def reset_peak_rss() -> bool:
+    """Restart ``peak_rss_mb`` from the memory in use now (Linux >= 4.0); whether it could."""
     try:
-        w = np.asarray(wind, float).reshape(3) if wind is not None else np.zeros(3)
-        t0 = float(t0)
-    except (TypeError, ValueError):
-        raise DataError(
-            f"clip.yaml: wind_ned must be three numbers, got {wind!r}", clip.root
-        ) from None
-    return (w if np.all(np.isfinite(w)) else np.zeros(3)), t0
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
 
 
 def iteration_row(
@@ -133,7 +135,8 @@ class RunRecorder:
         self.snaps: list[dict[str, np.ndarray]] = []
         self.skipped = {"metadata": 0, "frame": 0}
         self.lo = self.hi = self.centres = None
-        self.drift, self.truth_t = truth_drift(clip)
+        # the scoring's knowledge of how the truth moves (metrics.truth), not the estimator's
+        self.drift, self.truth_t = truth_drift(clip.info.extra, clip.root / "clip.yaml")
         if clip.truth:
             self.lo = np.stack([c.lo for c in clip.truth])
             self.hi = np.stack([c.hi for c in clip.truth])

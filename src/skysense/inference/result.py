@@ -1,43 +1,6 @@
-"""What a segmenter returns, whatever it is (ONNX model, torch checkpoint, classical baseline)."""
+"""Kept for imports written before ``Segmentation`` moved to :mod:`skysense.formats.segmentation`
+(the pipeline and mask-memory work in progress import it from here)."""
 
-from __future__ import annotations
+from skysense.formats.segmentation import Segmentation
 
-from dataclasses import dataclass, field
-
-import numpy as np
-
-
-@dataclass
-class Segmentation:
-    """Instances found in one image, in that image's pixels.
-
-    Attributes:
-        boxes: (N, 4) float, xyxy in image pixels.
-        scores: (N,) float confidence.
-        classes: (N,) int class ids.
-        masks: (N, H, W) bool instance masks.
-        timing_ms: per-stage times (``preprocess``, ``inference``, ``postprocess``), where measured.
-    """
-
-    boxes: np.ndarray
-    scores: np.ndarray
-    classes: np.ndarray
-    masks: np.ndarray
-    timing_ms: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def cloud_mask(self) -> np.ndarray:
-        """(H, W) bool: the union of the instance masks."""
-        return (
-            np.any(self.masks, axis=0) if len(self.masks) else np.zeros(self.masks.shape[1:], bool)
-        )
-
-    def __len__(self) -> int:
-        return len(self.scores)
-
-    @classmethod
-    def empty(cls, height: int, width: int) -> Segmentation:
-        """No instances in an image of the given size."""
-        return cls(
-            np.zeros((0, 4)), np.zeros(0), np.zeros(0, int), np.zeros((0, height, width), bool)
-        )
+__all__ = ["Segmentation"]

@@ -10,8 +10,6 @@ Plots and the page are the report's job (``skysense.report``).
 from __future__ import annotations
 
 import math
-import os
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +19,14 @@ import numpy as np
 
 from skysense.core.config import dump_config
 from skysense.core.errors import DataError
-from skysense.formats.clip import Clip, aside_path, clip_time_origin_ns, write_text_atomic
+from skysense.core.files import (
+    check_replaceable,
+    staged_folder,
+    write_bytes_atomic,
+    write_text_atomic,
+)
+from skysense.core.progress import progress_bar
+from skysense.formats.clip import Clip, clip_time_origin_ns
 from skysense.formats.run import (
     CONFIG_FILE,
     GRID_FILE,
@@ -36,13 +41,13 @@ from skysense.formats.run import (
     write_npz_atomic,
 )
 from skysense.formats.samples import write_samples_npz
+from skysense.formats.segmentation import Segmentation
 from skysense.geometry import KNOT_MS
 from skysense.inference.config import PipelineConfig
 from skysense.inference.critical import critical_distance
 from skysense.inference.grid import write_octomap
 from skysense.inference.pipeline import Pipeline
 from skysense.inference.recording import SNAPSHOT_DISTANCES_M, RunRecorder, peak_rss_mb
-from skysense.inference.result import Segmentation
 from skysense.metrics.estimation import (
     estimation_summary,
 )
@@ -59,20 +64,6 @@ class RunResult:
     rows: list[dict] = field(default_factory=list)
 
 
-def read_image(path: Path | None) -> np.ndarray | None:
-    """A frame as OpenCV reads it (8-bit, 1 or 3 channels), or None if missing or unreadable."""
-    if path is None:
-        return None
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        return None
-    if img.dtype != np.uint8:
-        img = cv2.convertScaleAbs(img, alpha=255.0 / max(float(img.max()), 1.0))
-    if img.ndim == 3 and img.shape[2] == 4:
-        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
-    return img
-
-
 def preflight(
     clip: Clip, segmenter: Callable[[np.ndarray], Segmentation] | None, mask_source: str
 ) -> None:
@@ -86,12 +77,18 @@ def preflight(
         raise DataError(
             "--mask-source truth needs the clip's masks/ folder, which is missing", clip.root
         )
-    if segmenter is not None:
-        for row in clip.meta:
-            img = read_image(clip.frame_path(int(row["frame"])))
-            if img is not None:
-                segmenter(img)  # a model that cannot take these frames raises here, before the run
-                return
+    if segmenter is not None and clip.meta:
+        # a model that cannot take these frames raises here, before the run
+        _check_model_output(segmenter(clip.read_frame(int(clip.meta[0]["frame"]))), clip)
+
+
+def _check_model_output(seg: Segmentation, clip: Clip) -> None:
+    """Refuse a segmenter whose mask does not have the frame's size (e.g. a resizing model)."""
+    cam = clip.info.camera
+    h, w = seg.cloud_mask.shape[:2]
+    if (w, h) != (cam.width, cam.height):
+        raise DataError(f"the segmenter returned a {w}x{h} mask for a {cam.width}x{cam.height} "
+                        "frame", clip.frame_path(int(clip.meta[0]["frame"])))
 
 
 def run_clip(
@@ -104,12 +101,17 @@ def run_clip(
     snapshot_m: Sequence[float] = SNAPSHOT_DISTANCES_M,
     rng: np.random.Generator | None = None,
     max_frames: int | None = None,
+    finish: Callable[[Path], object] | None = None,
 ) -> RunResult:
-    """Run the pipeline over a clip and write the run folder.
+    """Run the pipeline over a clip and write the run folder, whole.
+
+    The folder is built aside (``core.files.staged_folder``) and swapped in at the end, so
+    ``out`` holds the earlier run or the new one at every moment, never a mix, and a failed
+    run leaves nothing behind.
 
     Args:
         clip: the opened clip (``read_clip``).
-        out: the run folder (created; files in it are replaced one by one, atomically).
+        out: the run folder: missing, empty, or an earlier run (anything else is refused).
         config: the pipeline configuration.
         segmenter: the model (``mask_source="model"``).
         mask_source: ``"model"`` or ``"truth"`` (the clip's masks/ instead of a model).
@@ -117,6 +119,8 @@ def run_clip(
         snapshot_m: distances to the nearest cloud at which grid snapshots are kept.
         rng: seeds RANSAC.
         max_frames: stop after this many frames (None: all).
+        finish: called with the staging folder once the run's files are in it, before the
+            swap (``skysense run`` builds the report there).
 
     Returns:
         The metrics and rows written.
@@ -125,9 +129,29 @@ def run_clip(
         raise DataError(f"mask source must be 'model' or 'truth', got {mask_source!r}")
     if mask_source == "model" and segmenter is None:
         raise DataError("a model is needed unless the mask source is 'truth'")
-    preflight(clip, segmenter if mask_source == "model" else None, mask_source)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_replaceable(out, METRICS_FILE, "run")
+    preflight(clip, segmenter if mask_source == "model" else None, mask_source)
+    with staged_folder(out, METRICS_FILE, "run") as staged:
+        metrics, rows = _run_into(staged, clip, config, segmenter, mask_source, show_progress,
+                                  snapshot_m, rng, max_frames)
+        if finish is not None:
+            finish(staged)
+    return RunResult(out, metrics, rows)
+
+
+def _run_into(
+    out: Path,
+    clip: Clip,
+    config: PipelineConfig,
+    segmenter: Callable[[np.ndarray], Segmentation] | None,
+    mask_source: str,
+    show_progress: bool,
+    snapshot_m: Sequence[float],
+    rng: np.random.Generator | None,
+    max_frames: int | None,
+) -> tuple[dict, list[dict]]:
+    """The run itself, writing into the (staging) folder ``out``."""
     info = clip.info
     pipe = Pipeline(
         config,
@@ -139,18 +163,7 @@ def run_clip(
     )
     meta = clip.meta if max_frames is None else clip.meta[:max_frames]
     rec = RunRecorder(pipe, clip, snapshot_m, len(meta))
-    bar = None
-    if show_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=len(meta),
-            desc="run",
-            unit="frame",
-            file=sys.stderr,
-            dynamic_ncols=True,
-            mininterval=0.5,
-        )
+    bar = progress_bar(len(meta), "run", "frame") if show_progress else None
     for i, row in enumerate(meta):
         image, mask, missing = _load_inputs(clip, pipe, row, mask_source)
         up = pipe.step(image, row, mask)
@@ -181,7 +194,7 @@ def run_clip(
         cell_m=config.grid.cell_m,
         occupied=config.grid.occupied,
     )
-    return RunResult(out, metrics, rec.rows)
+    return metrics, rec.rows
 
 
 def _load_inputs(
@@ -189,16 +202,15 @@ def _load_inputs(
 ) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
     """The frame (and truth mask) if the pipeline wants this row; whether its file is missing."""
     frame = int(row["frame"])
-    fpath = clip.frame_path(frame)
     if not pipe.wants_frame(row):
-        return None, None, fpath is None
-    image = read_image(fpath)
-    if mask_source != "truth" or image is None:
-        return image, None, fpath is None
-    m = read_image(clip.mask_path(frame))
-    if m is None:  # a frame without its mask cannot be used with --mask-source truth
-        return None, None, fpath is None
-    return image, (m if m.ndim == 2 else m[..., 0]) > 0, False
+        return None, None, False
+    image = clip.read_frame(frame)  # read_clip has checked it exists, at the camera's size
+    if mask_source != "truth":
+        return image, None, False
+    mask = clip.read_mask(frame)
+    if mask is None:  # a frame without its mask cannot be used with --mask-source truth
+        return None, None, False
+    return image, mask, False
 
 
 def _metrics(
@@ -240,13 +252,7 @@ def _metrics(
 
 
 def _write_views(folder: Path, views: list[tuple[str, np.ndarray]]) -> None:
-    """The frame pictures as NN_label.jpg (each written aside, then moved into place).
-
-    Pictures of an earlier run into the same folder are removed first: the report shows every
-    picture in ``views/``, and a shorter run must not inherit the longer run's frames.
-    """
-    for old in folder.glob("*.jpg") if folder.is_dir() else ():
-        old.unlink()
+    """The frame pictures as NN_label.jpg, in the (staging) run folder."""
     if not views:
         return
     folder.mkdir(exist_ok=True)
@@ -254,10 +260,7 @@ def _write_views(folder: Path, views: list[tuple[str, np.ndarray]]) -> None:
         slug = "".join(ch if ch.isalnum() or ch in ".-" else "_" for ch in label).strip("_")
         ok, data = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])
         if ok:
-            path = folder / f"{k:02d}_{slug}.jpg"
-            tmp = aside_path(path, ".jpg")
-            tmp.write_bytes(data.tobytes())
-            os.replace(tmp, path)
+            write_bytes_atomic(folder / f"{k:02d}_{slug}.jpg", data.tobytes())
 
 
 def _write(
@@ -285,8 +288,7 @@ def _write(
     if truth_boxes is not None:
         arrays["truth_lo"], arrays["truth_hi"] = truth_boxes
     write_npz_atomic(out / GRID_FILE, arrays)
-    tmp_bt, tmp_ot = out / f".{OCTOMAP_BT}.tmp", out / f".{OCTOMAP_OT}.tmp"
-    if write_octomap(pipe.grid3d.keys, pipe.grid3d.p, config.grid.cell_m, str(tmp_bt), str(tmp_ot)):
-        os.replace(tmp_bt, out / OCTOMAP_BT)
-        os.replace(tmp_ot, out / OCTOMAP_OT)
+    # straight into the staging folder: the whole run is swapped in at the end
+    write_octomap(pipe.grid3d.keys, pipe.grid3d.p, config.grid.cell_m, str(out / OCTOMAP_BT),
+                  str(out / OCTOMAP_OT))
     write_metrics_json(out / METRICS_FILE, metrics)

@@ -38,8 +38,9 @@ from skysense.formats.model import (
     parse_metadata,
     scale_boxes,
 )
+from skysense.formats.onnx_session import open_session
+from skysense.formats.segmentation import Segmentation
 from skysense.inference.decode import Detections, assemble_masks, decode_end2end, decode_raw
-from skysense.inference.result import Segmentation
 
 log = logging.getLogger(__name__)
 
@@ -146,20 +147,12 @@ class Segmenter:
         return DEFAULT_CONF, "default"
 
     def _open(self, threads: int | None, providers: Sequence[str] | None):
-        import onnxruntime as ort
-
         if not self.path.is_file():
             raise ModelFormatError("model file not found", self.path)
         if self.path.stat().st_size == 0:
             raise ModelFormatError("empty file, not an ONNX model", self.path)
-        opts = ort.SessionOptions()
-        opts.log_severity_level = 3
-        opts.inter_op_num_threads = 1
-        if threads:
-            opts.intra_op_num_threads = int(threads)
         try:
-            return ort.InferenceSession(str(self.path), sess_options=opts,
-                                        providers=list(providers or ["CPUExecutionProvider"]))
+            return open_session(self.path, threads, providers)  # telemetry off
         except Exception as exc:  # onnxruntime raises pybind types (InvalidProtobuf, Fail, ...)
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ModelFormatError(
@@ -316,6 +309,12 @@ class Segmenter:
             raise ModelFormatError(
                 f"model returned {OUTPUT_DETECTIONS} {det.shape} and {OUTPUT_PROTOS} "
                 f"{protos.shape} for a {h}x{w} input: not YOLOv8-seg's layout", self.path)
+        for name, out in ((OUTPUT_DETECTIONS, det), (OUTPUT_PROTOS, protos)):
+            if not np.isfinite(out).all():  # NaN scores fail every threshold: "no clouds"
+                raise ModelFormatError(
+                    f"model returned NaN or infinite values in {name} "
+                    f"({int((~np.isfinite(out)).sum())} of {out.size}): its weights are broken "
+                    "(a diverged training?); refusing to report no clouds", self.path)
 
     def _as_image(self, image: ImageLike) -> np.ndarray:
         if isinstance(image, str | os.PathLike):

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from skysense.core.errors import DataError
-from skysense.formats.clip import write_text_atomic
+from skysense.core.files import open_atomic, write_text_atomic
 from skysense.formats.run import (
     CONFIG_FILE,
     GRID_FILE,
@@ -27,6 +27,7 @@ from skysense.formats.run import (
     read_iterations_csv,
     read_metrics_json,
 )
+from skysense.report.captions import caption
 
 SUMMARY_KEYS = (
     ("frames", "frames", ""),
@@ -122,20 +123,24 @@ def make_plots(run_dir: Path) -> list[Path]:
     paths = []
     for name, fig in figs:
         p = out_dir / f"{name}.png"
-        tmp = out_dir / f".{name}.tmp.png"
-        fig.savefig(tmp, dpi=90)
+        with open_atomic(p, "wb") as fh:
+            fig.savefig(fh, dpi=90, format="png")
         plt.close(fig)
-        tmp.replace(p)
         paths.append(p)
     return paths
+
+
+def check_run_folder(run_dir: str | Path) -> None:
+    """Raise DataError unless ``run_dir`` holds the files a report is built from."""
+    for name in (ITERATIONS_FILE, METRICS_FILE, GRID_FILE):
+        if not (Path(run_dir) / name).is_file():
+            raise DataError(f"not a run folder: {name} missing", run_dir)
 
 
 def build_report(run_dir: str | Path) -> Path:
     """Rebuild RUN/plots/*.png and RUN/report.html from the run's files; returns the page."""
     run_dir = Path(run_dir)
-    for name in (ITERATIONS_FILE, METRICS_FILE, GRID_FILE):
-        if not (run_dir / name).is_file():
-            raise DataError(f"not a run folder: {name} missing", run_dir)
+    check_run_folder(run_dir)
     metrics = read_metrics_json(run_dir / METRICS_FILE)
     pngs = make_plots(run_dir)
     config_text = (
@@ -163,8 +168,8 @@ def build_report(run_dir: str | Path) -> Path:
     for p in pngs:
         data = base64.b64encode(p.read_bytes()).decode("ascii")
         imgs.append(
-            f"<figure><img alt='{p.stem}' src='data:image/png;base64,{data}'>"
-            f"<figcaption>{p.stem}</figcaption></figure>"
+            f"<figure><img alt='{html.escape(p.stem)}' src='data:image/png;base64,{data}'>"
+            f"<figcaption>{html.escape(caption(p.stem))}</figcaption></figure>"
         )
     frames = []
     for p in sorted((run_dir / VIEWS_DIR).glob("*.jpg")):

@@ -7,6 +7,7 @@ import os
 import shutil
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,20 @@ def _bootstrap(initializer: Callable[..., None] | None, initargs: tuple) -> None
 
 
 _LIMITS: list = []
+#: while ``use_mapper`` is active, ``parallel_map`` hands its work to this map instead of local
+#: processes (``skysense sim --scheduler``: skysense.engine's Dask map)
+_MAPPERS: list[Callable[..., Iterable[Any]]] = []
+
+
+@contextmanager
+def use_mapper(mapper: Callable[..., Iterable[Any]]) -> Iterator[None]:
+    """Within the block, ``parallel_map`` calls ``mapper(fn, items, initializer, initargs)``,
+    which must return the results in item order."""
+    _MAPPERS.append(mapper)
+    try:
+        yield
+    finally:
+        _MAPPERS.remove(mapper)
 
 
 def default_workers() -> int:
@@ -59,6 +74,10 @@ def parallel_map(
     Workers are started with "spawn" so they never inherit a progress bar's thread or other
     state; results come back in the order of ``items``, so outputs never depend on timing.
     """
+    if _MAPPERS:  # another engine (use_mapper); ``workers`` is then the engine's business
+        it = _MAPPERS[-1](fn, items, initializer, initargs)
+        yield from (progress(it, len(items), desc) if progress else it)
+        return
     n = default_workers() if workers is None else max(1, int(workers))
     n = min(n, max(1, len(items)))
     if n == 1:

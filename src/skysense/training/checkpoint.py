@@ -17,10 +17,9 @@ from torch import nn
 
 from skysense.core.config import parse_config, to_plain
 from skysense.core.errors import ConfigError, ModelFormatError
+from skysense.formats.checkpoint import FORMAT, refusal
 from skysense.training.config import ModelConfig
 from skysense.training.model import create_model
-
-FORMAT = "skysense-checkpoint/1"
 
 
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
@@ -48,9 +47,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for a corrupt/foreign file
-        raise ModelFormatError(
-            f"not a readable PyTorch checkpoint ({type(exc).__name__}: {exc})", path
-        ) from exc
+        raise ModelFormatError(refusal(path, exc), path) from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise ModelFormatError(f"not a skysense checkpoint (expected format {FORMAT!r})", path)
     return ckpt

@@ -13,9 +13,8 @@ import math
 import torch
 from torch import nn
 
+from skysense.formats.model import STRIDES  # the model contract's, shared with the runtime
 from skysense.training.blocks import ConvBNAct
-
-STRIDES = (8, 16, 32)
 
 
 def make_anchors(

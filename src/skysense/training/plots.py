@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from skysense.datasets.sample import Sample
-from skysense.inference.result import Segmentation
+from skysense.formats.segmentation import Segmentation
 
 
 def _pyplot() -> Any:

@@ -15,7 +15,7 @@ import torch.nn.functional as F
 from torchvision.ops import nms
 
 from skysense.formats.model import CLASS_OFFSET_PX, PROTO_DOWNSAMPLE, Letterbox, scale_boxes
-from skysense.inference.result import Segmentation
+from skysense.formats.segmentation import Segmentation
 
 MAX_NMS = 30000
 

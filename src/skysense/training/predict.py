@@ -12,7 +12,7 @@ import torch
 from torch import nn
 
 from skysense.formats.model import input_hw
-from skysense.inference.result import Segmentation
+from skysense.formats.segmentation import Segmentation
 from skysense.training.checkpoint import load_checkpoint, load_model
 from skysense.training.data import ImgSize, prepare_image
 from skysense.training.postprocess import non_max_suppression, to_segmentation

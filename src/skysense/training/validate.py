@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from skysense.datasets.sample import Sample
-from skysense.inference.result import Segmentation
+from skysense.formats.segmentation import Segmentation
 from skysense.metrics import SegmentationEvaluator
 from skysense.training.data import ImgSize, fit_to_input
 from skysense.training.predict import segment_batch

@@ -1,0 +1,151 @@
+"""``clip.yaml`` and ``truth.yaml``: parsed once, every problem collected (DESIGN.md "Clips").
+
+Both ``skysense data check`` and ``read_clip`` use these functions, so they accept and refuse
+the same files. Keys beyond the format's are allowed and kept (``ClipInfo.extra``): a clip
+recorded by another tool may carry its own.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from skysense.core.problems import Problems
+from skysense.formats.clip_types import ClipInfo, TruthCloud
+from skysense.formats.ranges import ALT_RANGE_M, LAT_RANGE_DEG, LON_RANGE_DEG, out_of_range
+from skysense.geometry.camera import Camera
+from skysense.geometry.geodesy import GeoOrigin
+
+CLIP_FORMAT = "skysense-clip/1"
+CAMERA_KEYS = ("width", "height", "fx", "fy", "cx", "cy")
+KNOWN_KEYS = ("format", "fps", "camera", "origin", "lever_arm_body")
+DIST_LENGTHS = (4, 5, 8, 12, 14)  #: OpenCV's distortion vector lengths
+
+
+def is_number(v: object) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _three_numbers(v: object) -> bool:
+    return isinstance(v, list) and len(v) == 3 and all(is_number(x) for x in v)
+
+
+def _camera(cam: object, path: Path, probs: Problems) -> Camera | None:
+    if not isinstance(cam, dict):
+        probs.add(path, "camera intrinsics missing (camera: {width, height, fx, fy, cx, cy, dist})")
+        return None
+    n = len(probs)
+    for k in CAMERA_KEYS:
+        v = cam.get(k)
+        if not is_number(v):
+            probs.add(path, f"camera.{k} must be a number, got {v!r:.40}")
+        elif k in ("width", "height", "fx", "fy") and v <= 0:
+            probs.add(path, f"camera.{k} must be positive, got {v!r}")
+        elif k in ("width", "height") and v != int(v):
+            probs.add(path, f"camera.{k} must be a whole number, got {v!r}")
+    dist = cam.get("dist", [0, 0, 0, 0, 0])
+    if not (isinstance(dist, list) and len(dist) in DIST_LENGTHS
+            and all(is_number(v) for v in dist)):
+        probs.add(path, f"camera.dist must be 4, 5, 8, 12 or 14 numbers, got {dist!r:.60}")
+    if len(probs) > n:
+        return None
+    try:
+        return Camera(int(cam["width"]), int(cam["height"]), float(cam["fx"]), float(cam["fy"]),
+                      float(cam["cx"]), float(cam["cy"]), tuple(float(v) for v in dist))
+    except Exception as exc:  # the camera's own checks (ConfigError, ValueError)
+        probs.add(path, f"camera: {getattr(exc, 'message', exc)}")
+        return None
+
+
+def _origin(org: object, path: Path, probs: Problems) -> GeoOrigin | None:
+    if not isinstance(org, dict) or not all(is_number(org.get(k)) for k in ("lat", "lon", "alt")):
+        probs.add(path, f"origin must be a mapping with numeric lat, lon, alt, got {org!r:.80}")
+        return None
+    bad = [msg for key, rng in (("lat", LAT_RANGE_DEG), ("lon", LON_RANGE_DEG),
+                                ("alt", ALT_RANGE_M))
+           if (msg := out_of_range(f"origin.{key}", org[key], rng))]
+    for msg in bad:
+        probs.add(path, msg)
+    return None if bad else GeoOrigin(float(org["lat"]), float(org["lon"]), float(org["alt"]))
+
+
+def _optional_keys(data: dict, path: Path, probs: Problems) -> None:
+    """The optional keys whose type the scoring relies on (DESIGN.md)."""
+    if "wind_ned" in data and not _three_numbers(data["wind_ned"]):
+        probs.add(path, f"wind_ned must be three numbers (m/s), got {data['wind_ned']!r:.60}")
+    ns = data.get("time_origin_ns", 0)
+    if isinstance(ns, bool) or not isinstance(ns, int):
+        probs.add(path, f"time_origin_ns must be a whole number of ns, got {ns!r:.40}")
+    for key in ("nav_accuracy", "sim"):
+        if key in data and not isinstance(data[key], dict):
+            probs.add(path, f"{key} must be a mapping, got {data[key]!r:.60}")
+
+
+def parse_clip_yaml(data: object, path: Path, probs: Problems | None = None) -> ClipInfo | None:
+    """Parse the contents of a clip.yaml.
+
+    Args:
+        data: what the YAML file holds.
+        path: the file, for the problems.
+        probs: where problems go; None raises the first as a DataError.
+
+    Returns:
+        The header, or None when anything is wrong.
+    """
+    own = Problems() if probs is None else probs
+    n = len(own)
+    info = None
+    if not isinstance(data, dict):
+        own.add(path, "clip.yaml must be a mapping")
+    else:
+        if data.get("format") != CLIP_FORMAT:
+            own.add(path, f"format must be '{CLIP_FORMAT}', got {data.get('format')!r:.40}")
+        fps = data.get("fps")
+        if not is_number(fps) or fps <= 0:
+            own.add(path, f"fps must be a positive number, got {fps!r:.40}")
+        camera = _camera(data.get("camera"), path, own)
+        origin = _origin(data.get("origin"), path, own)
+        lever = data.get("lever_arm_body", [0.0, 0.0, 0.0])
+        if not _three_numbers(lever):
+            own.add(path, f"lever_arm_body must be three numbers, got {lever!r:.60}")
+        _optional_keys(data, path, own)
+        if len(own) == n and camera is not None and origin is not None:
+            info = ClipInfo(fps=float(fps), camera=camera, origin=origin,
+                            lever_arm_body=tuple(float(v) for v in lever),
+                            extra={k: v for k, v in data.items() if k not in KNOWN_KEYS})
+    if probs is None:
+        own.raise_first()
+    return info
+
+
+def parse_truth(data: object, path: Path, probs: Problems | None = None) -> list[TruthCloud]:
+    """Parse truth.yaml's ``clouds`` list (three finite numbers each, positive sizes).
+
+    ``probs``: where problems go; None raises the first as a DataError.
+    """
+    own = Problems() if probs is None else probs
+    clouds: list[TruthCloud] = []
+    if not isinstance(data, dict) or not isinstance(data.get("clouds"), list):
+        own.add(path, "truth.yaml must hold 'clouds: [...]'")
+        data = {"clouds": []}
+    for i, c in enumerate(data["clouds"]):
+        if not isinstance(c, dict):
+            own.add(path, f"clouds[{i}] must be a mapping")
+            continue
+        ok = True
+        for key in ("center_ned", "size_ned"):
+            v = c.get(key)
+            if not _three_numbers(v):
+                own.add(path, f"clouds[{i}].{key} must be three numbers, got {v!r:.60}")
+                ok = False
+            elif key == "size_ned" and any(x <= 0 for x in v):
+                own.add(path, f"clouds[{i}].size_ned must be positive, got {v}")
+                ok = False
+        if ok:
+            clouds.append(TruthCloud(str(c.get("name", f"cloud{i}")),
+                                     tuple(float(x) for x in c["center_ned"]),
+                                     tuple(float(x) for x in c["size_ned"])))
+    if probs is None:
+        own.raise_first()
+    return clouds

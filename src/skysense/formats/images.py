@@ -1,0 +1,216 @@
+"""The one reader of image and mask files, with one set of rules for datasets, clips and models.
+
+What is accepted, and how (what ``data check``, ``run``, ``segment``, ``eval`` and the exporter
+all rely on):
+
+- images: 8-bit PNG/JPEG/BMP/TIFF, grayscale or BGR; an alpha channel is dropped (clouds are
+  opaque; the formats have no transparency); a 1-channel image stored as 3 equal channels
+  stays 3-channel. 16-bit and float images are refused with a message saying to convert them
+  to 8 bits (a silent ``>> 8`` or rescale would crush a 14-bit infrared range).
+- masks: nonzero = cloud (DESIGN.md), so 0/255 and 0/1 masks read the same; a 16-bit mask
+  works the same way; a colour mask is cloud where any colour channel is nonzero (an alpha
+  channel is ignored: an opaque alpha would make every pixel cloud); a JPEG mask is
+  thresholded at half range because lossy compression leaves small nonzero noise.
+- a missing file, a broken symlink, a zero-byte file, a file OpenCV cannot decode, a PNG
+  without its ``IEND`` chunk or a JPEG without its end-of-image marker (truncated downloads:
+  OpenCV would decode those to a grey bottom half with only a warning) is a DataError naming
+  the file.
+
+:func:`probe_image` reads a PNG's or JPEG's header and tail only (size, channels, bit depth,
+completeness) so that opening a clip can check every frame without decoding one.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from skysense.core.errors import DataError
+
+#: file suffixes read as images (lower case).
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_EIGHT_BITS = ("skysense reads 8-bit images; convert it to 8 bits first "
+               "(e.g. scale its range to 0..255)")
+
+
+def is_image_file(path: Path) -> bool:
+    """Whether ``path`` has one of the image suffixes (case-insensitive)."""
+    return path.suffix.lower() in IMAGE_SUFFIXES
+
+
+def _missing(path: Path) -> DataError:
+    if path.is_symlink():
+        return DataError(f"broken symlink: its target {os.readlink(path)} does not exist", path)
+    return DataError("file not found", path)
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise _missing(path) from None
+    except OSError as exc:
+        raise DataError(f"cannot read: {exc.strerror or exc}", path) from exc
+    if not data:
+        raise DataError("empty file (0 bytes)", path)
+    return data
+
+
+def _check_complete(head: bytes, tail: bytes, path: Path) -> None:
+    """Refuse truncated PNG and JPEG files, which OpenCV would half-decode silently."""
+    if head.startswith(_PNG_SIGNATURE):
+        if b"IEND" not in tail[-64:]:
+            raise DataError("truncated PNG (no IEND chunk at the end)", path)
+    elif head.startswith(b"\xff\xd8"):
+        if b"\xff\xd9" not in tail[-1024:]:
+            raise DataError("truncated JPEG (no end-of-image marker)", path)
+
+
+def _decode(path: Path) -> np.ndarray:
+    data = _read_bytes(path)
+    _check_complete(data[:16], data[-1024:], path)
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataError("cannot decode image (corrupt, or not an image file)", path)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (3, 4)):
+        raise DataError(f"unsupported image shape {img.shape}", path)
+    return img
+
+
+def read_image(path: str | os.PathLike, channels: int | None = None) -> np.ndarray:
+    """Read an 8-bit image as (H, W) grayscale or (H, W, 3) BGR uint8.
+
+    Args:
+        path: the image file.
+        channels: 1 or 3 to convert to that many channels (grey is replicated, colour is
+            converted with OpenCV's BGR→grey weights); None keeps what the file holds.
+
+    Raises:
+        DataError: missing, empty, truncated, undecodable, 16-bit or float image.
+    """
+    path = Path(path)
+    img = _decode(path)
+    if img.dtype != np.uint8:
+        depth = "16-bit" if img.dtype == np.uint16 else str(img.dtype)
+        raise DataError(f"{depth} image: {_EIGHT_BITS}", path)
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    if channels == 1 and img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    elif channels == 3 and img.ndim == 2:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    elif channels not in (None, 1, 3):
+        raise ValueError(f"channels must be 1, 3 or None, got {channels}")
+    return np.ascontiguousarray(img)
+
+
+def read_mask(path: str | os.PathLike) -> np.ndarray:
+    """Read a cloud mask as (H, W) bool (see the module docstring for what counts as cloud).
+
+    Raises:
+        DataError: missing, empty, truncated, undecodable or floating-point mask file.
+    """
+    path = Path(path)
+    m = _decode(path)
+    if m.dtype not in (np.uint8, np.uint16):
+        raise DataError(f"{m.dtype} mask: expected an 8- or 16-bit integer image", path)
+    if m.ndim == 3:
+        m = m[:, :, :3].max(axis=2)
+    if path.suffix.lower() in (".jpg", ".jpeg"):
+        return m >= (128 if m.dtype == np.uint8 else 32768)
+    return m != 0
+
+
+# ----------------------------------------------------------------------------------------------
+# headers only
+
+
+@dataclass(frozen=True)
+class ImageHeader:
+    """What a PNG's or JPEG's header says: size (px), channels and bits per sample."""
+
+    width: int
+    height: int
+    channels: int
+    bits: int
+
+
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 3, 4: 1, 6: 3}  # colour type -> channels after dropping alpha
+
+
+def _png_header(head: bytes, path: Path) -> ImageHeader:
+    if len(head) < 26 or head[12:16] != b"IHDR":
+        raise DataError("corrupt PNG (no IHDR header)", path)
+    width, height, bits, colour = struct.unpack(">IIBB", head[16:26])
+    if colour not in _PNG_CHANNELS:
+        raise DataError(f"corrupt PNG (colour type {colour})", path)
+    return ImageHeader(width, height, _PNG_CHANNELS[colour], 8 if colour == 3 else bits)
+
+
+def _jpeg_header(fh, path: Path) -> ImageHeader:
+    """Walk the JPEG segments to the first start-of-frame marker."""
+    fh.seek(2)
+    while True:
+        marker = fh.read(2)
+        if len(marker) < 2 or marker[0] != 0xFF:
+            raise DataError("corrupt JPEG (no frame header)", path)
+        kind = marker[1]
+        if kind in (0xD8, 0x01) or 0xD0 <= kind <= 0xD7:
+            continue
+        size = fh.read(2)
+        if len(size) < 2:
+            raise DataError("corrupt JPEG (no frame header)", path)
+        length = struct.unpack(">H", size)[0]
+        if 0xC0 <= kind <= 0xCF and kind not in (0xC4, 0xC8, 0xCC):
+            body = fh.read(6)
+            if len(body) < 6:
+                raise DataError("corrupt JPEG (short frame header)", path)
+            bits, height, width, comps = struct.unpack(">BHHB", body)
+            return ImageHeader(width, height, 1 if comps == 1 else 3, bits)
+        fh.seek(length - 2, os.SEEK_CUR)
+
+
+def probe_image(path: str | os.PathLike) -> ImageHeader:
+    """A PNG's or JPEG's size, channels and bit depth from its header, and a completeness check.
+
+    Reads a few bytes at each end of the file; nothing is decoded.
+
+    Raises:
+        DataError: missing, empty, truncated, or not a PNG or JPEG.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(32)
+            if not head:
+                raise DataError("empty file (0 bytes)", path)
+            fh.seek(0, os.SEEK_END)
+            fh.seek(max(0, fh.tell() - 1024))
+            _check_complete(head, fh.read(), path)
+            if head.startswith(_PNG_SIGNATURE):
+                return _png_header(head, path)
+            if head.startswith(b"\xff\xd8"):
+                return _jpeg_header(fh, path)
+    except FileNotFoundError:
+        raise _missing(path) from None
+    except OSError as exc:
+        raise DataError(f"cannot read: {exc.strerror or exc}", path) from exc
+    raise DataError("not a PNG or JPEG image", path)
+
+
+def check_image_header(header: ImageHeader, path: Path) -> None:
+    """Apply :func:`read_image`'s rule to a header: 8 bits per sample.
+
+    Raises:
+        DataError: a 16-bit (or other non-8-bit) image, with the same advice as read_image.
+    """
+    if header.bits != 8:
+        raise DataError(f"{header.bits}-bit image: {_EIGHT_BITS}", path)

@@ -1,0 +1,73 @@
+"""int8 export: a trained toy model quantised, its masks checked against the float model's."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+onnx = pytest.importorskip("onnx")
+
+from skysense.cli import main  # noqa: E402
+from skysense.core.errors import ModelFormatError  # noqa: E402
+from skysense.core.paths import REPO_CONFIGS  # noqa: E402
+from skysense.datasets.toy import make_toy_dataset  # noqa: E402
+from skysense.export.quantize import dataset_images, quantize_int8  # noqa: E402
+from skysense.inference import Segmenter  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
+    """(toy dataset, checkpoint, float export) of the CI recipe trained for a few epochs."""
+    root = tmp_path_factory.mktemp("q")
+    data = root / "toy"
+    make_toy_dataset(data, 16, 8, size=(128, 96), channels=3, seed=0)
+    run = root / "run"
+    ci = str(REPO_CONFIGS / "train" / "ci.yaml")
+    assert main(["train", "--config", ci, "--data", str(data), "--out", str(run)]) == 0
+    float_path = root / "float.onnx"
+    assert main(["export", "--weights", str(run / "last.pt"), "--out", str(float_path),
+                 "--conf", "0.3"]) == 0
+    return data, run / "last.pt", float_path
+
+
+def test_int8_export_keeps_layout_metadata_and_masks(trained, tmp_path, capsys) -> None:
+    data, ckpt, float_path = trained
+    out = tmp_path / "int8.onnx"
+    rc = main(["export", "--weights", str(ckpt), "--out", str(out), "--int8", str(data),
+               "--int8-images", "8", "--conf", "0.3"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "int8" in text and "pixel IoU" in text
+    proto = onnx.load(str(out))
+    ops = {n.op_type for n in proto.graph.node}
+    assert {"QuantizeLinear", "DequantizeLinear"} <= ops
+    meta = {p.key: p.value for p in proto.metadata_props}
+    ref = {p.key: p.value for p in onnx.load(str(float_path)).metadata_props}
+    assert meta["quantization"] == "int8-qdq"
+    for key in ("names", "imgsz", "stride", "task", "channels", "conf", "skysense_metrics"):
+        assert meta[key] == ref[key], key  # carried over from the float export
+    assert [o.name for o in proto.graph.output] == ["output0", "output1"]
+    assert not list(tmp_path.glob(".*float*"))  # the float reference is not left behind
+    seg, fseg = Segmenter(out), Segmenter(float_path)
+    assert seg.conf == fseg.conf == 0.3 and seg.conf_source == "model"
+    image = dataset_images(data, "val", 1)[0]
+    a, b = seg(image).cloud_mask, fseg(image).cloud_mask
+    assert a.shape == b.shape == image.shape[:2]
+    union = np.logical_or(a, b).sum()
+    assert union == 0 or np.logical_and(a, b).sum() / union > 0.8
+
+
+def test_int8_refuses_masks_that_stray_and_keeps_the_old_file(trained, tmp_path) -> None:
+    data, _, float_path = trained
+    out = tmp_path / "int8.onnx"
+    out.write_bytes(b"earlier file")
+    images = dataset_images(data, "train", 4)
+    with pytest.raises(ModelFormatError, match="pixel IoU"):
+        quantize_int8(float_path, out, images, min_iou=1.01)
+    assert out.read_bytes() == b"earlier file"
+    assert [p.name for p in tmp_path.iterdir()] == ["int8.onnx"]
+    with pytest.raises(ModelFormatError, match="at least 4 images"):
+        quantize_int8(float_path, out, images[:3])
