@@ -18,11 +18,11 @@ from pathlib import Path
 
 import pytest
 
-distributed = pytest.importorskip("distributed")
-
 from skysense.campaign import load_campaign, run_campaign
 from skysense.campaign.task import RUN_INFO_FILE
 from skysense.cli import main
+
+distributed = pytest.importorskip("distributed")
 
 RUN_FILES = ("config.yaml", "iterations.csv", "metrics.json", "grid.npz", "samples.npz",
              RUN_INFO_FILE)

@@ -90,7 +90,7 @@ def test_summary_csv_has_a_row_per_run_with_its_parameters(campaign_run):
     header = lines[0].split(",")
     assert header[:3] == ["run", "status", "error"] and "inside_share_lt7km" in header
     assert len(lines) == 9
-    first = dict(zip(header, lines[1].split(",")))
+    first = dict(zip(header, lines[1].split(","), strict=False))
     assert first["status"] == "ok" and first["model"] == "truth" and first["variant"] == "b50"
     assert (out / "report.html").is_file() and (out / "campaign.yaml").is_file()
 

@@ -164,7 +164,7 @@ def run_campaign(
 
     write_summary(folder, campaign.name, ordered())
     reused = len(campaign.runs) - len(todo)
-    echo(f"campaign {campaign.name}: {len(campaign.runs)} runs, {reused} finished earlier with "
+    echo(f"campaign '{campaign.name}': {len(campaign.runs)} runs, {reused} finished earlier with "
          f"the same inputs, {len(todo)} to run")
     try:
         if todo:

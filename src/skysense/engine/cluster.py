@@ -12,6 +12,7 @@ import importlib.util
 import logging
 import os
 import socket
+import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -66,17 +67,17 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     n = local_cores() if workers is None else int(workers)
     if n < 1:
         raise ConfigError(f"--workers must be at least 1, got {n}")
-    with (
-        LocalCluster(
+    with warnings.catch_warnings():  # "port 8787 in use": another is taken, and printed
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",  # loopback only: a laptop's cluster is nobody else's business
-            dashboard_address="127.0.0.1:8787",  # another port is taken if this one is busy
+            dashboard_address="127.0.0.1:8787",
             silence_logs=logging.ERROR,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+        )
+    with cluster, Client(cluster) as client:
         yield client
 
 
