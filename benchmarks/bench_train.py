@@ -63,9 +63,9 @@ def _dataset(args: argparse.Namespace) -> Path:
 
 def _score(weights: Path, data: str | Path, names: dict, n_val: int, max_det: int) -> dict:
     """Mask and pixel figures of a checkpoint on a dataset's val split (skysense eval's code)."""
-    from skysense.commands.eval import evaluate_dataset
     from skysense.datasets import open_dataset
     from skysense.formats.model import conf_from_metrics
+    from skysense.metrics.evaluate import evaluate_dataset
     from skysense.training.checkpoint import load_checkpoint
     from skysense.training.predict import TorchSegmenter
 
@@ -157,10 +157,10 @@ def main() -> None:
 
     import torch
 
-    from skysense.commands.eval import evaluate_dataset
     from skysense.datasets import open_dataset
     from skysense.inference.classical import ClassicalSegmenter
     from skysense.metrics import format_sizes
+    from skysense.metrics.evaluate import evaluate_dataset
     from skysense.training.checkpoint import load_model
     from skysense.training.config import load_train_config
     from skysense.training.model import count_parameters

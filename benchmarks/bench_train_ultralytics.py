@@ -134,7 +134,7 @@ def main() -> None:
         )
         shutil.copy(onnx, out / "yolov8n-seg.onnx")
 
-    from skysense.commands.eval import evaluate_dataset
+    from skysense.metrics.evaluate import evaluate_dataset
 
     def score(where: str | Path) -> dict:
         val = open_dataset(where, "val")

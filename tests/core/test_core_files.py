@@ -100,8 +100,7 @@ def test_an_interrupted_fallback_swap_is_undone(tmp_path: Path) -> None:
 
 
 #: files owned by work in progress elsewhere, still with their own write code
-ELSEWHERE = {"training/checkpoint.py", "training/runfiles.py", "training/trainer.py",
-             "sim/parallel.py", "export/quantize.py"}
+ELSEWHERE = {"training/trainer.py", "sim/parallel.py", "export/quantize.py"}
 PATTERNS = {
     "temp-and-rename": re.compile(r"os\.replace\(|\.replace\(\w+\)$|tempfile\.|mkstemp"),
     "JSON sanitiser": re.compile(r"def _(plain|jsonable)\("),

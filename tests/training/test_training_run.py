@@ -47,7 +47,7 @@ def test_ci_recipe_trains_and_its_loss_falls(ci_run: Path) -> None:
     ckpt = load_checkpoint(ci_run / "last.pt")
     assert ckpt["epoch"] == len(rows) and ckpt["imgsz"] == 128 and ckpt["names"] == ["cloud"]
     assert {"model", "ema", "optimizer", "scheduler", "rng", "metrics", "model_config"} <= set(ckpt)
-    assert not list(ci_run.glob("*.tmp"))
+    assert not list(ci_run.glob(".*"))  # no file left half-written beside its target
 
 
 def test_torch_segmenter_returns_segmentations_in_image_pixels(ci_run: Path, toy_rgb: Path) -> None:

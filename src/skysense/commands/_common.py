@@ -8,7 +8,16 @@ import click
 
 from skysense.core.progress import progress
 
-__all__ = ["SIZE", "SizeType", "parse_size", "progress"]
+__all__ = ["SIZE", "SizeType", "conf_option", "parse_size", "progress"]
+
+#: ``--conf`` of the commands that segment with an ONNX model (run, demo).
+conf_option = click.option(
+    "--conf",
+    type=click.FloatRange(0.0, 1.0),
+    default=None,
+    help="Segmentation confidence threshold (default: the model's own, metadata 'conf'; "
+    "0.25 for a model without one).",
+)
 
 
 def parse_size(text: str) -> tuple[int, int]:

@@ -68,6 +68,26 @@ def _names(value: str) -> tuple[str, str, str]:
     return parts
 
 
+def axes_options(defaults: tuple[str, str] | None, world_help: str, body_help: str):
+    """``--world`` (ned, enu) and ``--body`` (frd, flu), the axes a bag's attitudes are in.
+
+    Args:
+        defaults: (world, body) shown as defaults, or None for no default (None values).
+        world_help, body_help: the options' help texts.
+    """
+
+    def decorate(f):
+        for name, choices, default, text in (
+            ("--body", ["frd", "flu"], defaults and defaults[1], body_help),
+            ("--world", ["ned", "enu"], defaults and defaults[0], world_help),
+        ):
+            f = click.option(name, type=click.Choice(choices), default=default,
+                             show_default=defaults is not None, help=text)(f)
+        return f
+
+    return decorate
+
+
 def _conventions(world: str | None, body: str | None):
     from skysense.bags import Conventions
 
@@ -123,17 +143,10 @@ def _conventions(world: str | None, body: str | None):
     type=click.Path(exists=True, dir_okay=False, path_type=Path),
     help="YAML naming the fields of custom message types (see skysense.bags.mapping).",
 )
-@click.option(
-    "--world",
-    type=click.Choice(["ned", "enu"]),
-    default=None,
-    help="Frame of attitudes and local positions [the bag's skysense record, else ned].",
-)
-@click.option(
-    "--body",
-    type=click.Choice(["frd", "flu"]),
-    default=None,
-    help="Body and gimbal axes [the bag's skysense record, else frd].",
+@axes_options(
+    None,
+    "Frame of attitudes and local positions [the bag's skysense record, else ned].",
+    "Body and gimbal axes [the bag's skysense record, else frd].",
 )
 @click.option("--origin", metavar="LAT,LON,ALT", help="The clip's NED origin [the first frame's].")
 @click.option(
@@ -204,19 +217,10 @@ def import_bag_cmd(bag: Path, out: Path, mapping: Path | None, **kw) -> None:
 @click.command("export-bag")
 @click.argument("clip", type=click.Path(path_type=Path))
 @click.option("--out", required=True, type=NEW_BAG, help="Bag folder to create.")
-@click.option(
-    "--world",
-    type=click.Choice(["ned", "enu"]),
-    default="ned",
-    show_default=True,
-    help="Frame the attitudes are written in (enu: ROS REP 103).",
-)
-@click.option(
-    "--body",
-    type=click.Choice(["frd", "flu"]),
-    default="frd",
-    show_default=True,
-    help="Body and gimbal axes (flu: ROS REP 103).",
+@axes_options(
+    ("ned", "frd"),
+    "Frame the attitudes are written in (enu: ROS REP 103).",
+    "Body and gimbal axes (flu: ROS REP 103).",
 )
 @click.option("--storage", type=STORAGE, default="sqlite3", show_default=True)
 @click.option(

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import click
 
-from skysense.commands._common import SIZE, progress
-from skysense.core.paths import SHIPPED_MODEL, shipped_model
+from skysense.commands._common import SIZE, conf_option, progress
+from skysense.core.paths import SHIPPED_MODEL
 
 __all__ = ["SHIPPED_MODEL", "demo", "headline"]
 
@@ -87,13 +87,7 @@ def _train_model(out: Path, n_images: int, minutes: float) -> Path:
     default=None,
     help="An ONNX model to use instead of the shipped one.",
 )
-@click.option(
-    "--conf",
-    type=click.FloatRange(0.0, 1.0),
-    default=None,
-    help="Segmentation confidence threshold (default: the model's own, metadata 'conf'; 0.25 "
-    "for a model without one).",
-)
+@conf_option
 @click.option(
     "--config",
     "config_name",
@@ -132,17 +126,17 @@ def demo(
 
     from skysense.formats import read_clip
     from skysense.formats.run import REPORT_FILE
-    from skysense.inference import Segmenter, load_pipeline_config
+    from skysense.inference import load_pipeline_config
     from skysense.inference.runner import run_clip
+    from skysense.inference.sources import open_segmenter
     from skysense.report import build_report
 
     out.mkdir(parents=True, exist_ok=True)
     config = load_pipeline_config(config_name)  # fail on a bad config before any work
     if do_train:
         model = _train_model(out, train_images, train_minutes)
-    elif model is None:
-        model = shipped_model()
-    segmenter = Segmenter(model, conf=conf)
+    segmenter = open_segmenter(model, conf)  # the shipped model when model is None
+    model = segmenter.path
     settings = {"speed_kt": float(speed_kt), "size": list(size), "max_frames": max_frames}
     clip_dir = out / f"clip-{speed_kt}kt"
     if _clip_matches(clip_dir, settings):

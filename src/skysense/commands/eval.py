@@ -9,7 +9,7 @@ import click
 
 from skysense.core.errors import DataError
 from skysense.core.files import write_json_atomic
-from skysense.metrics.evaluate import at_conf, evaluate_dataset  # noqa: F401  (bench_train)
+from skysense.metrics.evaluate import evaluate_dataset
 from skysense.predictors import build_predictor
 
 #: The rows of the printed table: (label, mask key, box key).

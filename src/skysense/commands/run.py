@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from skysense.commands._common import conf_option
 from skysense.commands.bags import BAG_OUT, write_bag
 
 
@@ -29,13 +30,7 @@ from skysense.commands.bags import BAG_OUT, write_bag
     default=None,
     help="'truth' uses the clip's masks/ instead of a model (default: model).",
 )
-@click.option(
-    "--conf",
-    type=click.FloatRange(0.0, 1.0),
-    default=None,
-    help="Segmentation confidence threshold (default: the model's own, metadata 'conf'; "
-    "0.25 for a model without one).",
-)
+@conf_option
 @click.option(
     "--config",
     "config_path",

@@ -20,7 +20,19 @@ from pathlib import Path
 import numpy as np
 
 from skysense.core.errors import ModelFormatError
-from skysense.formats.model import INPUT_NAME
+from skysense.formats.model import (
+    DEFAULT_CONF,
+    INPUT_NAME,
+    OUTPUT_DETECTIONS,
+    OUTPUT_PROTOS,
+    Letterbox,
+    input_hw,
+    parse_metadata,
+)
+from skysense.formats.onnx_session import open_session
+from skysense.formats.segmentation import Segmentation
+
+_DEFAULT_IMGSZ = 640
 
 
 @dataclass(frozen=True)
@@ -46,6 +58,65 @@ class _Reader:
 
     def rewind(self) -> None:  # pragma: no cover - part of the protocol, unused here
         raise NotImplementedError
+
+
+class _Judge:
+    """An ONNX file on onnxruntime, its outputs decoded as training validates them.
+
+    The pre- and post-processing are training's (``prepare_image``, ``non_max_suppression``,
+    ``to_segmentation``), the runtime's rules in torch, so export never imports the runtime.
+    The thresholds are the runtime's defaults: the file's ``conf`` (else 0.25), NMS IoU 0.7,
+    at most 300 instances.
+    """
+
+    def __init__(self, path: Path, conf: float | None = None) -> None:
+        self.path = path
+        if not path.is_file():
+            raise ModelFormatError("model file not found", path)
+        try:
+            self._sess = open_session(path, threads=1)  # telemetry off
+        except Exception as exc:  # onnxruntime raises pybind types (InvalidProtobuf, Fail, ...)
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise ModelFormatError(f"not a loadable ONNX model: {first[:200]}", path) from None
+        try:
+            md = parse_metadata(self._sess.get_modelmeta().custom_metadata_map)
+        except ValueError as exc:  # a present but broken ``conf``
+            raise ModelFormatError(str(exc), path) from None
+        self.conf = conf if conf is not None else md.conf if md.conf is not None else DEFAULT_CONF
+        self.end2end = bool(md.end2end)
+        inp = self._sess.get_inputs()[0]
+        self._input = inp.name
+        self._dtype = np.float16 if inp.type == "tensor(float16)" else np.float32
+        n, c, h, w = (d if isinstance(d, int) and d > 0 else None for d in inp.shape)
+        self._batch = n or 1
+        self.channels = c or md.channels or 3
+        self.input_shape = (h, w) if h and w else input_hw(md.imgsz or _DEFAULT_IMGSZ)
+
+    def preprocess(self, image: np.ndarray) -> tuple[np.ndarray, Letterbox]:
+        """One image -> its (C, H, W) float32 network input (RGB or gray, /255), letterbox."""
+        from skysense.training.data import prepare_image
+
+        chw, box = prepare_image(image, self.input_shape, self.channels)
+        return chw.astype(np.float32) / np.float32(255), box
+
+    def __call__(self, image: np.ndarray) -> Segmentation:
+        import torch
+
+        from skysense.training.postprocess import non_max_suppression, to_segmentation
+        from skysense.training.predict import check_finite
+
+        x, box = self.preprocess(image)
+        xb = np.repeat(x[None].astype(self._dtype), self._batch, axis=0)
+        o0, o1 = (np.asarray(o, np.float32)[:1] for o in
+                  self._sess.run([OUTPUT_DETECTIONS, OUTPUT_PROTOS], {self._input: xb}))
+        det, protos = torch.from_numpy(o0), torch.from_numpy(o1)
+        check_finite(det, protos, self.path)
+        nc = det.shape[1] - 4 - protos.shape[1]
+        if self.end2end:  # final rows [x1, y1, x2, y2, score, class, coeffs...]
+            rows = det[0][det[0][:, 4] > self.conf][:300]
+        else:
+            rows = non_max_suppression(det, nc, self.conf, 0.7, 300)[0]
+        return to_segmentation(rows, protos[0], box, nc)
 
 
 def _pooled_iou(a: list[np.ndarray], b: list[np.ndarray]) -> float:
@@ -78,16 +149,12 @@ def quantize_int8(
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
-    # the runtime's Segmenter is the judge of the int8 file (as the float parity check uses
-    # the runtime's image reader); issue 13 moves the shared pieces below both layers
-    from skysense.inference.segmenter import Segmenter
-
     src, out = Path(model), Path(out)
     if len(images) < 4:
         raise ModelFormatError(f"int8 calibration needs at least 4 images, got {len(images)}", src)
-    ref = Segmenter(src, threads=1)
-    # the runtime's own letterbox and scaling, so calibration sees what inference will see
-    tensors = [ref.preprocess(img)[0].astype(np.float32) for img in images]
+    ref = _Judge(src)
+    # the runtime's letterbox and scaling, so calibration sees what inference will see
+    tensors = [ref.preprocess(img)[0] for img in images]
     check = images if check_images is None else check_images
     float_masks = [ref(img).cloud_mask for img in check]
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -109,7 +176,7 @@ def quantize_int8(
         for k, v in meta.items():
             proto.metadata_props.add(key=k, value=v)
         onnx.save(proto, str(q))
-        int8 = Segmenter(q, conf=ref.conf, threads=1)
+        int8 = _Judge(q, conf=ref.conf)
         iou = _pooled_iou(float_masks, [int8(img).cloud_mask for img in check])
         if iou < min_iou:
             raise ModelFormatError(

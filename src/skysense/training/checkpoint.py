@@ -1,8 +1,9 @@
 """Checkpoints: atomic writes, strict reading, and the model rebuilt from its stored config.
 
 A checkpoint is a dict of plain types and tensors (``torch.load(weights_only=True)`` reads it,
-so loading one never runs code). It is written to ``NAME.tmp`` then ``os.replace``d into
-place after an fsync: a kill at any moment leaves either the old or the new file, never half.
+so loading one never runs code). It is written beside its target and moved into place after
+an fsync (``skysense.core.files.open_atomic``): a kill at any moment leaves either the old or
+the new file, never half.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from torch import nn
 
 from skysense.core.config import parse_config, to_plain
 from skysense.core.errors import ConfigError, ModelFormatError
+from skysense.core.files import open_atomic
 from skysense.formats.checkpoint import FORMAT, refusal
 from skysense.training.config import ModelConfig
 from skysense.training.model import create_model
@@ -25,13 +27,10 @@ from skysense.training.model import create_model
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
     """Write ``state`` (plus the format tag) to ``path`` atomically."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
+    with open_atomic(path, "wb") as f:
         torch.save({"format": FORMAT, **state}, f)
         f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+        os.fsync(f.fileno())  # on disk before it replaces the old file
     return path
 
 

@@ -3,24 +3,23 @@
 from __future__ import annotations
 
 import csv
-import os
 from pathlib import Path
 
+from skysense.core.files import open_atomic
 from skysense.training.checkpoint import load_checkpoint
 
 
 def write_results_csv(path: Path, history: list[dict[str, float]]) -> None:
-    """One row per finished epoch, rewritten from the history each time (tmp + os.replace), so
-    the file always agrees with last.pt, also after a kill and a resume."""
+    """One row per finished epoch, rewritten from the history each time (atomically, through
+    ``skysense.core.files``), so the file always agrees with last.pt, also after a kill and a
+    resume."""
     if not history:
         return
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as f:
+    with open_atomic(path, "w") as f:  # UTF-8, newline=""
         w = csv.DictWriter(f, fieldnames=list(history[0]))
         w.writeheader()
         for row in history:
             w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
-    os.replace(tmp, path)
 
 
 def write_plots(run: Path, names: dict[int, str], pairs: list) -> None:
