@@ -21,16 +21,38 @@ from skysense.core.config import read_yaml
 from skysense.core.errors import DataError, SkysenseError
 from skysense.core.files import aside_path, write_text_atomic
 from skysense.core.problems import Problems
-from skysense.formats.clip_types import FRAME_SUFFIXES, Clip, ClipInfo, TruthCloud, find_image
+from skysense.formats.clip_types import (
+    FRAME_SUFFIXES,
+    Clip,
+    ClipInfo,
+    NavAccuracy,
+    TruthCloud,
+    find_image,
+)
 from skysense.formats.clip_yaml import CAMERA_KEYS, CLIP_FORMAT, parse_clip_yaml, parse_truth
 from skysense.formats.images import check_image_header, probe_image, read_image, read_mask
 from skysense.formats.meta_csv import META_COLUMNS, read_meta_csv, scan_meta_csv
 
 __all__ = [
-    "CAMERA_KEYS", "CLIP_FORMAT", "FRAME_SUFFIXES", "META_COLUMNS", "Clip", "ClipInfo",
-    "TruthCloud", "aside_path", "clip_time_origin_ns", "clip_yaml_dict", "inspect_clip",
-    "meta_csv_text", "parse_clip_yaml", "parse_truth", "read_clip", "read_meta_csv",
-    "write_clip_header", "write_text_atomic",
+    "CAMERA_KEYS",
+    "CLIP_FORMAT",
+    "FRAME_SUFFIXES",
+    "META_COLUMNS",
+    "Clip",
+    "ClipInfo",
+    "NavAccuracy",
+    "TruthCloud",
+    "aside_path",
+    "clip_time_origin_ns",
+    "clip_yaml_dict",
+    "inspect_clip",
+    "meta_csv_text",
+    "parse_clip_yaml",
+    "parse_truth",
+    "read_clip",
+    "read_meta_csv",
+    "write_clip_header",
+    "write_text_atomic",
 ]
 
 
@@ -54,8 +76,14 @@ def _image_size(path: Path, decode: bool, mask: bool) -> tuple[int, int]:
     return head.width, head.height
 
 
-def _frame_problems(root: Path, rows: list[dict], lines: list[int], size: tuple[int, int] | None,
-                    decode: bool, probs: Problems) -> None:
+def _frame_problems(
+    root: Path,
+    rows: list[dict],
+    lines: list[int],
+    size: tuple[int, int] | None,
+    decode: bool,
+    probs: Problems,
+) -> None:
     """Every row's frame present, readable, 8-bit, of the camera's size; masks of its size."""
     if not (root / "frames").is_dir():
         probs.add(root / "frames", "frames/ folder missing")
@@ -64,8 +92,9 @@ def _frame_problems(root: Path, rows: list[dict], lines: list[int], size: tuple[
         frame = row["frame"]
         path = find_image(root / "frames", frame)
         if path is None:
-            probs.add(root / "meta.csv", f"frame {frame}: frames/{frame:06d}.png|jpg missing",
-                      lineno)
+            probs.add(
+                root / "meta.csv", f"frame {frame}: frames/{frame:06d}.png|jpg missing", lineno
+            )
             continue
         try:
             w, h = _image_size(path, decode, mask=False)
@@ -121,6 +150,9 @@ def inspect_clip(path: str | Path, decode: bool = False) -> tuple[Clip | None, P
         data = _yaml_file(truth_path, probs)
         if len(probs) == before:
             truth = parse_truth(data, truth_path, probs)
+    motion = info.extra.get("truth_motion") if info is not None else None
+    if isinstance(motion, str) and not (root / motion).is_file():
+        probs.add(yaml_path, f"truth_motion: {motion} missing")
     if probs or info is None:
         return None, probs
     return Clip(root=root, info=info, meta=rows, truth=truth), probs
@@ -163,6 +195,11 @@ def clip_yaml_dict(info: ClipInfo) -> dict:
         },
         "origin": {"lat": info.origin.lat, "lon": info.origin.lon, "alt": info.origin.alt},
         "lever_arm_body": [float(v) for v in info.lever_arm_body],
+        "nav_accuracy": {
+            "position_m": float(info.nav_accuracy.position_m),
+            "attitude_deg": float(info.nav_accuracy.attitude_deg),
+            "time_offset_s": float(info.nav_accuracy.time_offset_s),
+        },
     }
     out.update(info.extra)
     return out

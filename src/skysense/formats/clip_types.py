@@ -43,14 +43,32 @@ class TruthCloud:
 
 
 @dataclass(frozen=True)
+class NavAccuracy:
+    """clip.yaml ``nav_accuracy`` (DESIGN.md "Clips"): the metadata pose's stated 1-sigma
+    accuracy and the known image-minus-metadata clock offset, the estimator's priors.
+
+    Attributes:
+        position_m: position, per axis, metres.
+        attitude_deg: roll, pitch and yaw, degrees.
+        time_offset_s: known clock offset: a row's pose is that of its image's time plus this
+            (0: none known; an unknown offset is what the adjustment may estimate).
+    """
+
+    position_m: float = 2.0
+    attitude_deg: float = 0.1
+    time_offset_s: float = 0.0
+
+
+@dataclass(frozen=True)
 class ClipInfo:
-    """The contents of ``clip.yaml``."""
+    """The contents of ``clip.yaml`` (``nav_accuracy``: the defaults where the file has none)."""
 
     fps: float
     camera: Camera
     origin: GeoOrigin
     lever_arm_body: tuple[float, float, float] = (0.0, 0.0, 0.0)
     extra: dict = field(default_factory=dict)
+    nav_accuracy: NavAccuracy = field(default_factory=NavAccuracy)
 
 
 @dataclass

@@ -11,14 +11,15 @@ import math
 from pathlib import Path
 
 from skysense.core.problems import Problems
-from skysense.formats.clip_types import ClipInfo, TruthCloud
+from skysense.formats.clip_types import ClipInfo, NavAccuracy, TruthCloud
 from skysense.formats.ranges import ALT_RANGE_M, LAT_RANGE_DEG, LON_RANGE_DEG, out_of_range
 from skysense.geometry.camera import Camera
 from skysense.geometry.geodesy import GeoOrigin
 
 CLIP_FORMAT = "skysense-clip/1"
 CAMERA_KEYS = ("width", "height", "fx", "fy", "cx", "cy")
-KNOWN_KEYS = ("format", "fps", "camera", "origin", "lever_arm_body")
+KNOWN_KEYS = ("format", "fps", "camera", "origin", "lever_arm_body", "nav_accuracy")
+NAV_ACCURACY_KEYS = ("position_m", "attitude_deg", "time_offset_s")
 DIST_LENGTHS = (4, 5, 8, 12, 14)  #: OpenCV's distortion vector lengths
 
 
@@ -45,14 +46,22 @@ def _camera(cam: object, path: Path, probs: Problems) -> Camera | None:
         elif k in ("width", "height") and v != int(v):
             probs.add(path, f"camera.{k} must be a whole number, got {v!r}")
     dist = cam.get("dist", [0, 0, 0, 0, 0])
-    if not (isinstance(dist, list) and len(dist) in DIST_LENGTHS
-            and all(is_number(v) for v in dist)):
+    if not (
+        isinstance(dist, list) and len(dist) in DIST_LENGTHS and all(is_number(v) for v in dist)
+    ):
         probs.add(path, f"camera.dist must be 4, 5, 8, 12 or 14 numbers, got {dist!r:.60}")
     if len(probs) > n:
         return None
     try:
-        return Camera(int(cam["width"]), int(cam["height"]), float(cam["fx"]), float(cam["fy"]),
-                      float(cam["cx"]), float(cam["cy"]), tuple(float(v) for v in dist))
+        return Camera(
+            int(cam["width"]),
+            int(cam["height"]),
+            float(cam["fx"]),
+            float(cam["fy"]),
+            float(cam["cx"]),
+            float(cam["cy"]),
+            tuple(float(v) for v in dist),
+        )
     except Exception as exc:  # the camera's own checks (ConfigError, ValueError)
         probs.add(path, f"camera: {getattr(exc, 'message', exc)}")
         return None
@@ -62,9 +71,11 @@ def _origin(org: object, path: Path, probs: Problems) -> GeoOrigin | None:
     if not isinstance(org, dict) or not all(is_number(org.get(k)) for k in ("lat", "lon", "alt")):
         probs.add(path, f"origin must be a mapping with numeric lat, lon, alt, got {org!r:.80}")
         return None
-    bad = [msg for key, rng in (("lat", LAT_RANGE_DEG), ("lon", LON_RANGE_DEG),
-                                ("alt", ALT_RANGE_M))
-           if (msg := out_of_range(f"origin.{key}", org[key], rng))]
+    bad = [
+        msg
+        for key, rng in (("lat", LAT_RANGE_DEG), ("lon", LON_RANGE_DEG), ("alt", ALT_RANGE_M))
+        if (msg := out_of_range(f"origin.{key}", org[key], rng))
+    ]
     for msg in bad:
         probs.add(path, msg)
     return None if bad else GeoOrigin(float(org["lat"]), float(org["lon"]), float(org["alt"]))
@@ -80,6 +91,53 @@ def _optional_keys(data: dict, path: Path, probs: Problems) -> None:
     for key in ("nav_accuracy", "sim"):
         if key in data and not isinstance(data[key], dict):
             probs.add(path, f"{key} must be a mapping, got {data[key]!r:.60}")
+    if "truth_motion" in data:
+        name = data["truth_motion"]
+        if not isinstance(name, str) or not _inside_clip(name):
+            probs.add(
+                path,
+                f"truth_motion must name a file inside the clip folder "
+                f"(truth_motion.csv), got {name!r:.60}",
+            )
+
+
+def _inside_clip(name: str) -> bool:
+    """A relative path inside the clip folder: not empty, not absolute, no ``..``."""
+    parts = name.replace("\\", "/").split("/")
+    return bool(name.strip()) and parts[0] != "" and ".." not in parts and ":" not in parts[0]
+
+
+def _nav_accuracy(data: dict, path: Path, probs: Problems) -> NavAccuracy | None:
+    """The optional ``nav_accuracy`` mapping: positive finite numbers; defaults when absent."""
+    acc = data.get("nav_accuracy")
+    if acc is None:
+        return NavAccuracy()
+    if not isinstance(acc, dict):
+        probs.add(
+            path,
+            "nav_accuracy must be a mapping {position_m, attitude_deg, time_offset_s}, "
+            f"got {acc!r:.60}",
+        )
+        return None
+    n = len(probs)
+    for k in acc:
+        if k not in NAV_ACCURACY_KEYS:
+            probs.add(
+                path, f"nav_accuracy: unknown key {k!r:.40} (known: {', '.join(NAV_ACCURACY_KEYS)})"
+            )
+    values = {}
+    for k in NAV_ACCURACY_KEYS:
+        v = acc.get(k, getattr(NavAccuracy(), k))
+        if k == "time_offset_s":
+            if not is_number(v) or abs(v) >= 60:
+                probs.add(path, f"nav_accuracy.{k} must be a number within ±60 s, got {v!r:.40}")
+            else:
+                values[k] = float(v)
+        elif not is_number(v) or v <= 0:
+            probs.add(path, f"nav_accuracy.{k} must be a positive number, got {v!r:.40}")
+        else:
+            values[k] = float(v)
+    return NavAccuracy(**values) if len(probs) == n else None
 
 
 def parse_clip_yaml(data: object, path: Path, probs: Problems | None = None) -> ClipInfo | None:
@@ -110,10 +168,16 @@ def parse_clip_yaml(data: object, path: Path, probs: Problems | None = None) -> 
         if not _three_numbers(lever):
             own.add(path, f"lever_arm_body must be three numbers, got {lever!r:.60}")
         _optional_keys(data, path, own)
-        if len(own) == n and camera is not None and origin is not None:
-            info = ClipInfo(fps=float(fps), camera=camera, origin=origin,
-                            lever_arm_body=tuple(float(v) for v in lever),
-                            extra={k: v for k, v in data.items() if k not in KNOWN_KEYS})
+        acc = _nav_accuracy(data, path, own)
+        if len(own) == n and camera is not None and origin is not None and acc is not None:
+            info = ClipInfo(
+                fps=float(fps),
+                camera=camera,
+                origin=origin,
+                lever_arm_body=tuple(float(v) for v in lever),
+                extra={k: v for k, v in data.items() if k not in KNOWN_KEYS},
+                nav_accuracy=acc,
+            )
     if probs is None:
         own.raise_first()
     return info
@@ -143,9 +207,13 @@ def parse_truth(data: object, path: Path, probs: Problems | None = None) -> list
                 own.add(path, f"clouds[{i}].size_ned must be positive, got {v}")
                 ok = False
         if ok:
-            clouds.append(TruthCloud(str(c.get("name", f"cloud{i}")),
-                                     tuple(float(x) for x in c["center_ned"]),
-                                     tuple(float(x) for x in c["size_ned"])))
+            clouds.append(
+                TruthCloud(
+                    str(c.get("name", f"cloud{i}")),
+                    tuple(float(x) for x in c["center_ned"]),
+                    tuple(float(x) for x in c["size_ned"]),
+                )
+            )
     if probs is None:
         own.raise_first()
     return clouds

@@ -70,6 +70,22 @@ ITERATION_COLUMNS = (
     "east_m",
     "down_m",
     "rss_mb",
+    # flight conditions (issue 12): the wind removed this iteration (given or estimated, NED
+    # m/s) and its 1-sigma, the clouds' true drift where the clip says (metrics.truth), and
+    # the sliding-window adjustment's time, cost ratio and time-offset estimate
+    "wind_n_ms",
+    "wind_e_ms",
+    "wind_d_ms",
+    "wind_sigma_ms",
+    "wind_updates",
+    "true_wind_n",
+    "true_wind_e",
+    "true_wind_d",
+    "wind_ms",
+    "adjust_ms",
+    "adjust_cost_ratio",
+    "adjust_views",
+    "time_offset_s",
 )
 
 #: metrics.json: the keys every run writes (truth keys are null without truth.yaml).

@@ -18,7 +18,7 @@ from skysense.formats.clip import Clip
 from skysense.inference.frame_view import draw_frame_view
 from skysense.inference.pipeline import Pipeline, Update
 from skysense.metrics.estimation import cells_vs_truth, nearest_centre_distance, outlier_bins
-from skysense.metrics.truth import truth_drift
+from skysense.metrics.truth import clip_truth_motion
 
 SNAPSHOT_DISTANCES_M = (12000.0, 8000.0, 4000.0)  #: the paper's figure 11 shows 12 and 8 km
 SNAPSHOT_TOLERANCE_M = 1500.0
@@ -136,7 +136,7 @@ class RunRecorder:
         self.skipped = {"metadata": 0, "frame": 0}
         self.lo = self.hi = self.centres = None
         # the scoring's knowledge of how the truth moves (metrics.truth), not the estimator's
-        self.drift, self.truth_t = truth_drift(clip.info.extra, clip.root / "clip.yaml")
+        self.motion = clip_truth_motion(clip)
         if clip.truth:
             self.lo = np.stack([c.lo for c in clip.truth])
             self.hi = np.stack([c.hi for c in clip.truth])
@@ -184,13 +184,16 @@ class RunRecorder:
         self.views.append((label, view))
 
     def _sample(self, i: int, up: Update, image: np.ndarray | None = None) -> None:
-        shift = self.drift * (up.t - self.truth_t)
-        lo, hi, cen = (
-            (None, None, None)
-            if self.lo is None
-            else (self.lo + shift, self.hi + shift, self.centres + shift)
-        )
+        true_wind = np.full(3, math.nan)
+        if self.lo is None:
+            lo, hi, cen = None, None, None
+        else:
+            shift, vel = self.motion.at(up.t)  # (C, 3) each box's offset and drift velocity
+            lo, hi, cen = self.lo + shift, self.hi + shift, self.centres + shift
+            if self.motion.stated:  # the nearest cloud's true drift, for the wind estimate
+                true_wind = vel[int(np.argmin(np.linalg.norm(cen - up.pose.C, axis=1)))]
         r = iteration_row(up, self.pipe, lo, hi, cen)
+        r["true_wind_n"], r["true_wind_e"], r["true_wind_d"] = (float(v) for v in true_wind)
         self.rows.append(r)
         self.samples.append(sample_record(up, self.pipe))
         self.last, self._last_image = up, image

@@ -80,6 +80,42 @@ def _pooled_share(rows: Sequence[Mapping[str, float]], keep) -> float | None:
     return float(ins / occ) if occ else None
 
 
+def inside_share_by_km(
+    rows: Sequence[Mapping[str, float]], max_km: float = 10.0
+) -> dict[int, float]:
+    """Pooled inside share per 1 km bin of distance to the nearest cloud, nearer than ``max_km``.
+
+    Bin ``k`` holds the sample frames with ``k <= distance / 1 km < k + 1``; bins without
+    occupied cells are left out (nothing to score there, not a failure of the share).
+    """
+    out: dict[int, float] = {}
+    for k in range(math.ceil(max_km)):
+        share = _pooled_share(rows, lambda d, k=k: k * 1000.0 <= d < min(k + 1, max_km) * 1000.0)
+        if share is not None:
+            out[k] = share
+    return out
+
+
+def wind_error_at(
+    rows: Sequence[Mapping[str, float]], distance_m: float = 8000.0
+) -> float | None:
+    """Horizontal error (m/s) of the wind the pipeline removed, against the clouds' true drift,
+    on the first sample frame at or inside ``distance_m`` of the nearest cloud.
+
+    Uses the iterations.csv columns ``wind_n_ms``/``wind_e_ms`` and ``true_wind_n``/
+    ``true_wind_e``; None when either is missing there (no estimate, or no truth motion).
+    """
+    for r in rows:
+        d = float(r.get("dist_nearest_cloud_m", math.nan))
+        if math.isfinite(d) and d <= distance_m:
+            vals = [float(r.get(k, math.nan)) for k in
+                    ("wind_n_ms", "wind_e_ms", "true_wind_n", "true_wind_e")]
+            if not all(math.isfinite(v) for v in vals):
+                return None
+            return float(math.hypot(vals[0] - vals[2], vals[1] - vals[3]))
+    return None
+
+
 def estimation_summary(
     rows: Sequence[Mapping[str, float]], critical_m: float | None
 ) -> dict[str, float | bool | None]:
@@ -99,7 +135,9 @@ def estimation_summary(
         frame at the critical distance was not reliable, the distance of the first reliable
         frame after it), ``reliable_before_critical``
         and ``margin_m`` (``reliable_from_m`` minus the critical distance; negative when the
-        estimate became reliable only inside it). Values are None where undefined.
+        estimate became reliable only inside it), ``inside_share_by_km`` (``inside_share_by_km``
+        below 10 km, keys "0" … "9") and its worst bin ``inside_share_worst_bin_lt10km``, and
+        ``wind_error_at_8km_ms`` (``wind_error_at``). Values are None where undefined.
     """
     rows = [r for r in rows if math.isfinite(float(r.get("dist_nearest_cloud_m", math.nan)))]
     out: dict[str, float | bool | None] = dict.fromkeys(
@@ -111,10 +149,17 @@ def estimation_summary(
             "reliable_from_m",
             "reliable_before_critical",
             "margin_m",
+            "inside_share_worst_bin_lt10km",
+            "wind_error_at_8km_ms",
         )
     )
+    out["inside_share_by_km"] = {}
     if not rows:
         return out
+    bins = inside_share_by_km(rows, 10.0)
+    out["inside_share_by_km"] = {str(k): v for k, v in bins.items()}
+    out["inside_share_worst_bin_lt10km"] = min(bins.values()) if bins else None
+    out["wind_error_at_8km_ms"] = wind_error_at(rows, 8000.0)
     first = next((r for r in rows if r["inside_cells"] > 0), None)
     out["first_inside_m"] = float(first["dist_nearest_cloud_m"]) if first else None
     out["inside_share_lt7km"] = _pooled_share(rows, lambda d: d < 7000.0)

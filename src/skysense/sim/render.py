@@ -170,11 +170,19 @@ def _cloud_colour(
     nrm = nrm.astype(np.float32)
     facing = np.abs(np.einsum("ij,ij->i", nrm, uc)).astype(np.float32)
     fp = (depth / f_px / np.maximum(facing, 0.25)).astype(np.float32)
-    # the texture moves with the wind: evaluate it in the clouds' own (t = 0) frame
-    tex = world.texture(p - cam_c, fp, t=t, origin=cam_c - world.wind_ned * t)
     obj = world.blobs.obj[bsafe]
-    lo = np.array([o.box_lo[2] for o in world.objects])[obj] + world.wind_ned[2] * t
-    hi = np.array([o.box_hi[2] for o in world.objects])[obj] + world.wind_ned[2] * t
+    # the texture moves with the wind: evaluate it in the clouds' own (t = 0) frame
+    if world.motion is None:
+        tex = world.texture(p - cam_c, fp, t=t, origin=cam_c - world.wind_ned * t)
+        drift_d = world.wind_ned[2] * t
+    else:
+        # each cloud drifts on its own: shift each pixel by its cloud's drift relative to the
+        # first cloud's (small, added in float64) and put that drift into the origin
+        drift = world.drift(t)
+        tex = world.texture(p - cam_c - (drift[obj] - drift[0]), fp, t=t, origin=cam_c - drift[0])
+        drift_d = drift[obj, 2]
+    lo = np.array([o.box_lo[2] for o in world.objects])[obj] + drift_d
+    hi = np.array([o.box_hi[2] for o in world.objects])[obj] + drift_d
     rel_h = ((hi - p[:, 2]) / np.maximum(hi - lo, 1.0)).astype(np.float32)
     # the look shades the surface and makes thin parts patchy where the texture is low
     a, col = LOOKS[world.look](hits.tau[ci], nrm, rel_h, tex, uc.astype(np.float32), light)

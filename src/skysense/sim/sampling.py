@@ -13,7 +13,8 @@ import numpy as np
 from skysense.geometry import Camera, Pose
 from skysense.sim.clouds import Blobs, blobs_box, cumulus_blobs, stratocumulus_cell
 from skysense.sim.noise import WaveNoise
-from skysense.sim.scenario import Scenario
+from skysense.sim.scenario import Scenario, scenario_duration_bound
+from skysense.sim.wind import CloudMotion, gust_series, shear_velocities
 from skysense.sim.world import (
     CirrusLayer,
     CloudObject,
@@ -198,7 +199,35 @@ def scenario_world(s: Scenario) -> World:
         texture,
         wind_ned=np.asarray(s.wind_ned_ms, dtype=float),
         evolution=s.evolution,
+        motion=scenario_cloud_motion(s, centers),
     )
+
+
+#: gust samples per correlation time (the gust is held between samples)
+GUST_SAMPLES_PER_TAU = 20
+
+
+def scenario_cloud_motion(s: Scenario, centers: np.ndarray) -> CloudMotion | None:
+    """Each cloud's own drift (wind shear at its box centre, common gusts), seeded by
+    ``s.seed``; None when neither is on (all clouds drift with ``wind_ned_ms``).
+
+    Args:
+        s: the scenario.
+        centers: (C, 3) truth box centres at t = 0, NED m.
+    """
+    if not s.cloud_motion_on:
+        return None
+    vel = shear_velocities(centers, np.asarray(s.wind_ned_ms), np.asarray(s.wind_shear_ms_per_km))
+    g = s.gusts
+    if g.sigma_ms > 0:
+        # a whole number of gust samples per frame, so that frames fall on samples
+        per_frame = min(int(np.ceil((1.0 / s.fps) / (g.tau_s / GUST_SAMPLES_PER_TAU))), 1000)
+        step = 1.0 / s.fps / per_frame
+        t_end = scenario_duration_bound(s) + 1.0 / s.fps
+        gt, gv = gust_series(np.random.default_rng([s.seed, 19]), t_end, step, g.sigma_ms, g.tau_s)
+    else:
+        gt, gv = np.zeros(0), np.zeros((0, 2))
+    return CloudMotion(vel, gt, gv)
 
 
 def random_view_pose(rng: np.random.Generator, camera: Camera) -> tuple[Pose, float, dict]:

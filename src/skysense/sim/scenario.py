@@ -9,10 +9,18 @@ which no blob of any cloud is in the field of view.
 
 Wind: clouds drift with ``wind_ned_ms``; truth.yaml holds the boxes at t = 0 and clip.yaml
 carries ``wind_ned`` (m/s), so the truth at time t is each box shifted by ``wind_ned * t``.
+With ``wind_shear_ms_per_km`` or ``gusts`` each cloud drifts with its own velocity
+(``sim.wind``) and the clip carries every box's motion in ``truth_motion.csv``.
+
+Flight errors (all off by default): ``ins_noise`` (white, the old knob) and ``ins_errors``
+(bias, random walk, white: ``sim.ins_errors``) on the written pose, ``time_offset_s`` and
+``time_jitter_s`` on its stamp, and ``calibration_error`` on the written camera; the images
+always use the true pose and camera.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -23,6 +31,8 @@ from skysense.core.config import load_config, parse_config
 from skysense.core.errors import ConfigError
 from skysense.core.paths import config_path, known_configs
 from skysense.geometry import KNOT_MS, Camera, Pose, rot_z
+from skysense.sim.ins_errors import InsErrors
+from skysense.sim.wind import Gusts
 
 #: where scenarios named on the command line are looked up (after ./configs/scenarios)
 
@@ -64,6 +74,26 @@ class InsNoise:
 
 
 @dataclass(frozen=True)
+class CalibrationError:
+    """How the camera written to clip.yaml differs from the one the frames are rendered with.
+
+    Attributes:
+        focal_pct: written fx and fy are the true ones times ``1 + focal_pct / 100``.
+        principal_px: (dx, dy) added to the written cx, cy, pixels.
+        distortion: added to the written OpenCV coefficients k1, k2, p1, p2, k3.
+    """
+
+    focal_pct: float = 0.0
+    principal_px: tuple[float, float] = (0.0, 0.0)
+    distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+    @property
+    def any(self) -> bool:
+        """Whether the written camera differs from the true one."""
+        return any(v != 0 for v in (self.focal_pct, *self.principal_px, *self.distortion))
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A cloud-approach clip. Every knob beyond the paper's setting is off by default."""
 
@@ -87,8 +117,13 @@ class Scenario:
     sun_azimuth_deg: float = 150.0
     visibility_m: float = 100000.0
     ins_noise: InsNoise = field(default_factory=InsNoise)
+    ins_errors: InsErrors = field(default_factory=InsErrors)
     time_offset_s: float = 0.0
+    time_jitter_s: float = 0.0
+    calibration_error: CalibrationError = field(default_factory=CalibrationError)
     wind_ned_ms: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    wind_shear_ms_per_km: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gusts: Gusts = field(default_factory=Gusts)
     evolution: float = 0.0
     channels: Literal[1, 3] = 3
     image_format: Literal["png", "jpg"] = "png"
@@ -106,6 +141,28 @@ class Scenario:
         """The clip's camera: size, field of view and distortion of the scenario."""
         w, h = self.size
         return Camera.from_fov(w, h, self.fov_deg[0], self.fov_deg[1], dist=tuple(self.distortion))
+
+    def written_camera(self) -> Camera:
+        """The camera clip.yaml states: the true one with ``calibration_error`` applied."""
+        cam = self.camera()
+        ce = self.calibration_error
+        if not ce.any:
+            return cam
+        k = 1.0 + ce.focal_pct / 100.0
+        return Camera(
+            cam.width,
+            cam.height,
+            cam.fx * k,
+            cam.fy * k,
+            cam.cx + ce.principal_px[0],
+            cam.cy + ce.principal_px[1],
+            tuple(float(a + b) for a, b in zip(cam.dist, ce.distortion, strict=True)),
+        )
+
+    @property
+    def cloud_motion_on(self) -> bool:
+        """Whether clouds drift on their own (wind shear or gusts) rather than all together."""
+        return any(v != 0 for v in self.wind_shear_ms_per_km) or self.gusts.sigma_ms > 0
 
     def heading_vectors(self) -> tuple[np.ndarray, np.ndarray]:
         """Unit vectors (NED) ahead and to the right along the flight path."""
@@ -193,6 +250,7 @@ def validate_scenario(s: Scenario) -> None:
         "ins_noise values must be >= 0",
     )
     _check(0 <= s.evolution <= 1, f"evolution must be in [0, 1], got {s.evolution}")
+    _validate_flight_errors(s)
     _check(abs(s.time_offset_s) < 60, f"time_offset_s must be within ±60 s, got {s.time_offset_s}")
     _check(-90 <= s.origin.lat <= 90 and -180 <= s.origin.lon <= 360, "origin lat/lon out of range")
     _check(
@@ -205,6 +263,56 @@ def validate_scenario(s: Scenario) -> None:
     ground_d = s.origin.alt - s.ground_alt_m
     for c, ctr in zip(s.clouds, centers, strict=True):
         _check(ctr[2] + c.size_m[2] / 2 < ground_d, f"clouds[{c.name}] reaches below the ground")
+
+
+def _finite(values: tuple[float, ...]) -> bool:
+    return all(np.isfinite(v) for v in values)
+
+
+def _validate_flight_errors(s: Scenario) -> None:
+    """The INS, clock, calibration and atmosphere knobs (raises ConfigError)."""
+    for name, v in zip(
+        (f.name for f in dataclasses.fields(InsErrors)), s.ins_errors.values(), strict=True
+    ):
+        _check(np.isfinite(v) and v >= 0, f"ins_errors.{name} must be >= 0, got {v}")
+    _check(
+        max(s.ins_errors.values()[:3]) <= 10,
+        f"ins_errors: attitude errors over 10 deg: {list(s.ins_errors.values()[:3])}",
+    )
+    _check(
+        np.isfinite(s.time_jitter_s) and 0 <= s.time_jitter_s < 1,
+        f"time_jitter_s must be in [0, 1) s, got {s.time_jitter_s}",
+    )
+    ce = s.calibration_error
+    _check(
+        np.isfinite(ce.focal_pct) and abs(ce.focal_pct) < 20,
+        f"calibration_error.focal_pct must be within ±20 %, got {ce.focal_pct}",
+    )
+    _check(
+        _finite(ce.principal_px)
+        and abs(ce.principal_px[0]) < s.size[0] / 4
+        and abs(ce.principal_px[1]) < s.size[1] / 4,
+        f"calibration_error.principal_px must be within a quarter of the image size, "
+        f"got {list(ce.principal_px)}",
+    )
+    _check(
+        _finite(ce.distortion) and all(abs(v) < 1 for v in ce.distortion),
+        f"calibration_error.distortion deltas must be within ±1, got {list(ce.distortion)}",
+    )
+    _check(
+        _finite(s.wind_ned_ms) and all(abs(v) <= 100 for v in s.wind_ned_ms),
+        f"wind_ned_ms must be finite and within ±100 m/s, got {list(s.wind_ned_ms)}",
+    )
+    _check(
+        _finite(s.wind_shear_ms_per_km) and all(abs(v) <= 50 for v in s.wind_shear_ms_per_km),
+        f"wind_shear_ms_per_km must be finite and within ±50, got {list(s.wind_shear_ms_per_km)}",
+    )
+    g = s.gusts
+    _check(
+        np.isfinite(g.sigma_ms) and 0 <= g.sigma_ms <= 30,
+        f"gusts.sigma_ms must be in [0, 30] m/s, got {g.sigma_ms}",
+    )
+    _check(np.isfinite(g.tau_s) and g.tau_s > 0, f"gusts.tau_s must be > 0 s, got {g.tau_s}")
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
@@ -248,6 +356,27 @@ def load_scenario(name_or_path: str | Path | dict, **overrides: object) -> Scena
         raise
 
 
+def _frame_count(s: Scenario) -> int:
+    """Frames to the end distance, or until the aircraft is past every box's far side."""
+    if s.end_distance_m is not None:
+        return int(np.floor((s.start_distance_m - s.end_distance_m) / s.speed_ms * s.fps)) + 1
+    centers = s.box_centers()
+    ahead, _ = s.heading_vectors()
+    reach = max(
+        float((ctr @ ahead) + np.linalg.norm(c.size_m) / 2)
+        for c, ctr in zip(s.clouds, centers, strict=True)
+    )
+    return int(np.ceil(max(reach, 0.0) / s.speed_ms * s.fps)) + 1
+
+
+def scenario_duration_bound(s: Scenario) -> float:
+    """The latest frame time a clip of ``s`` can have, s (before cutting at the view)."""
+    n = _frame_count(s)
+    if s.max_frames is not None:
+        n = min(n, s.max_frames)
+    return (n - 1) / s.fps
+
+
 def scenario_frame_times(s: Scenario, world_visible: object = None) -> np.ndarray:
     """Frame times from t = 0 until the end distance, the clouds leaving view, or max_frames.
 
@@ -257,22 +386,11 @@ def scenario_frame_times(s: Scenario, world_visible: object = None) -> np.ndarra
             when ``end_distance_m`` is null.
     """
     dt = 1.0 / s.fps
-    if s.end_distance_m is not None:
-        n = int(np.floor((s.start_distance_m - s.end_distance_m) / s.speed_ms * s.fps)) + 1
-    else:
-        # run until the aircraft is past every box's far side, then cut at the last visible frame
-        centers = s.box_centers()
-        ahead, _ = s.heading_vectors()
-        reach = max(
-            float((ctr @ ahead) + np.linalg.norm(c.size_m) / 2)
-            for c, ctr in zip(s.clouds, centers, strict=True)
-        )
-        n = int(np.ceil(max(reach, 0.0) / s.speed_ms * s.fps)) + 1
-        if world_visible is not None:
-            n_vis = n
-            while n_vis > 1 and not world_visible((n_vis - 1) * dt):
-                n_vis -= 1
-            n = n_vis
+    n = _frame_count(s)
+    if s.end_distance_m is None and world_visible is not None:
+        # cut at the last frame in which a cloud is visible
+        while n > 1 and not world_visible((n - 1) * dt):
+            n -= 1
     if s.max_frames is not None:
         n = min(n, s.max_frames)
     return np.arange(n) * dt

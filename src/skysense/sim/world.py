@@ -13,6 +13,7 @@ import numpy as np
 
 from skysense.sim.clouds import Blobs
 from skysense.sim.noise import WaveNoise
+from skysense.sim.wind import CloudMotion
 
 
 def smoothstep(e0: float, e1: float, x: np.ndarray | float) -> np.ndarray:
@@ -98,6 +99,8 @@ class World:
         visibility_m: meteorological visibility (Koschmieder: contrast 2 % at this distance).
         texture: world-fixed 3D texture of cloud surfaces.
         wind_ned: cloud drift, m/s (blobs and texture move with it; truth boxes are at t = 0).
+        motion: None for that one common drift; else each object's own rigid drift (wind
+            shear and gusts, ``sim.wind``), which replaces ``wind_ned * t`` for the clouds.
         evolution: 0 for static clouds; >0 lets blobs shrink and swell (never beyond their
             t = 0 size, so they stay inside their boxes) and the texture evolve.
         look: the cloud appearance model that shades the blobs (``looks.LOOKS``).
@@ -113,10 +116,27 @@ class World:
     wind_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
     evolution: float = 0.0
     look: str = "cumulus"
+    motion: CloudMotion | None = None
+
+    def drift(self, t: float) -> np.ndarray:
+        """(O, 3) each object's displacement from its t = 0 box at time ``t``, NED m."""
+        if self.motion is None:
+            w = np.asarray(self.wind_ned, dtype=float) * t
+            return np.tile(w, (len(self.objects), 1))
+        return self.motion.offsets(t)
+
+    def drift_velocity(self, t: float) -> np.ndarray:
+        """(O, 3) each object's drift velocity at time ``t``, NED m/s."""
+        if self.motion is None:
+            return np.tile(np.asarray(self.wind_ned, dtype=float), (len(self.objects), 1))
+        return self.motion.velocities(t)
 
     def blob_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Blob centres and semi-axes at time ``t`` (wind drift and evolution applied)."""
-        centers = self.blobs.centers + np.asarray(self.wind_ned, dtype=float) * t
+        if self.motion is None:
+            centers = self.blobs.centers + np.asarray(self.wind_ned, dtype=float) * t
+        else:
+            centers = self.blobs.centers + self.motion.offsets(t)[self.blobs.obj]
         axes = self.blobs.axes
         if self.evolution > 0 and len(axes):
             # shrink-only breathing with a period of about 2 minutes: stays inside the box
