@@ -43,11 +43,12 @@ def test_every_part_of_the_package_is_in_a_layer() -> None:
 
 
 def test_the_estimator_never_reads_what_only_the_scoring_may() -> None:
-    """clip.yaml's ``sim`` block and ``wind_ned`` are the renderer's truth (DESIGN.md, Clips):
-    metrics.truth reads them for the scoring; no module of skysense.inference does."""
+    """clip.yaml's ``sim`` block, ``wind_ned`` and ``truth_motion`` are the renderer's truth
+    (DESIGN.md, Clips): metrics.truth reads them for the scoring; no skysense.inference module
+    does."""
     import re
 
-    pattern = re.compile(r"""["'](sim|wind_ned|truth_time_s)["']""")
+    pattern = re.compile(r"""["'](sim|wind_ned|truth_time_s|truth_motion)["']""")
     hits = [f"{p.name}:{i}" for p in sorted((ROOT / "src" / "skysense" / "inference").rglob("*.py"))
             for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
             if pattern.search(line)]
