@@ -49,6 +49,10 @@ from skysense.campaign import load_campaign, run_campaign
 ROOT = Path(__file__).resolve().parents[1]
 SKYSENSE = [sys.executable, "-m", "skysense.cli"]
 SCENARIO = ROOT / "configs" / "scenarios" / "paper-approach.yaml"
+FLIGHT_SCENARIO = ROOT / "configs" / "scenarios" / "paper-approach-flightlike.yaml"
+#: clip kinds: clean paper-approach, with the white INS noise of issue 6, and flight-like
+#: (paper-approach-flightlike: every error of issue 12 on, the wind not given to the runs)
+CLIP_KINDS = ("clean", "noisy", "flight")
 
 #: improvement name -> (the setting that turns it on, the paper's setting)
 IMPROVEMENTS = {
@@ -62,6 +66,27 @@ IMPROVEMENTS = {
 #: improvements that act only on a segmenter's masks: with --model their ablation runs with
 #: the model too (with the clip's true masks they must merely cost nothing).
 MODEL_ABLATIONS = {"mask_hold"}
+#: the flight-condition parts of issue 12, flipped one at a time in flight.yaml on the
+#: flight-like clips (--flight): name -> (setting, on, off)
+FLIGHT_PARTS = {
+    "wind_estimate": ("wind.estimate.enabled", True, False),
+    "adjustment": ("adjustment.enabled", True, False),
+    "time_offset": ("adjustment.estimate_time_offset", True, False),
+}
+
+
+def flight_ablations() -> list[tuple[str, str, dict]]:
+    """flight.yaml with each flight-condition part flipped (name, label, overrides)."""
+    base = yaml.safe_load((ROOT / "configs" / "pipeline" / "flight.yaml").read_text())
+    out = []
+    for name, (dotted, on, off) in FLIGHT_PARTS.items():
+        node = base
+        for k in dotted.split(".")[:-1]:
+            node = node.get(k, {})
+        is_on = node.get(dotted.split(".")[-1], off) != off
+        label = f"flight {'−' if is_on else '+'} {name}"
+        out.append((name, label, {dotted: off if is_on else on}))
+    return out
 
 
 def ablations() -> list[tuple[str, str, dict]]:
@@ -78,15 +103,15 @@ def ablations() -> list[tuple[str, str, dict]]:
 
 
 def render(
-    out: Path, speed_kt: float, noisy: bool, fps: float, max_frames: int | None, workers: int
+    out: Path, speed_kt: float, kind: str, fps: float, max_frames: int | None, workers: int
 ) -> Path:
-    """Render (or reuse) one paper-approach clip."""
-    name = f"clip{speed_kt:.0f}{'_noisy' if noisy else ''}_fps{fps:g}"
+    """Render (or reuse) one paper-approach clip of a kind (``CLIP_KINDS``)."""
+    name = f"clip{speed_kt:.0f}{'' if kind == 'clean' else '_' + kind}_fps{fps:g}"
     clip = out / "clips" / name
     if (clip / "meta.csv").is_file():
         return clip
-    scen = yaml.safe_load(SCENARIO.read_text())
-    if noisy:
+    scen = yaml.safe_load((FLIGHT_SCENARIO if kind == "flight" else SCENARIO).read_text())
+    if kind == "noisy":
         scen["ins_noise"] = {"position_m": 1.0, "attitude_deg": 0.05}
         scen["time_offset_s"] = 0.05
     scen_path = out / "clips" / f"{name}.yaml"
@@ -119,17 +144,29 @@ def _baselines(text: str) -> list[dict]:
     return [{"label": f"{float(b):.0f}m", "sampling.baseline_m": float(b)} for b in text.split(",")]
 
 
-def campaign_groups(clips: list[tuple[Path, float, bool]], args: argparse.Namespace) -> list[dict]:
+def campaign_groups(clips: list[tuple[Path, float, str]], args: argparse.Namespace) -> list[dict]:
     """The campaign's groups, in the order of the table: per clip, the main runs (config x
-    baseline x masks), then the ablations (baseline x improvement x masks)."""
+    baseline x masks), then the ablations (baseline x improvement x masks). Flight-like clips
+    run ``--flight-configs`` and, with ``--ablate``, flight.yaml with each part flipped."""
     model = str(Path(args.model).resolve()) if args.model not in (None, "classical") else args.model
     groups = []
-    for clip, _speed, noisy in clips:
+    for clip, _speed, kind in clips:
+        noisy = kind == "noisy"
         masks = ["truth"] + ([model] if args.model and (not noisy or args.noisy_model) else [])
+        configs = args.flight_configs if kind == "flight" else args.configs
         if not args.skip_main:
-            groups.append({"clips": [str(clip)], "configs": args.configs.split(","),
+            groups.append({"clips": [str(clip)], "configs": configs.split(","),
                            "overrides": _baselines(args.baselines), "models": masks})
         if not args.ablate:
+            continue
+        if kind == "flight":
+            for baseline in _baselines(args.ablate_baselines):
+                for _name, label, ov in flight_ablations():
+                    groups.append({
+                        "clips": [str(clip)],
+                        "configs": [{"config": "flight", "label": label, "overrides": ov}],
+                        "overrides": [baseline], "models": masks,
+                    })
             continue
         for baseline in _baselines(args.ablate_baselines):
             for imp, label, ov in ablations():
@@ -153,16 +190,16 @@ def rss_growth_mb(run_dir: Path) -> float | None:
     return sum(rss[-q:]) / q - sum(rss[q : 2 * q]) / q
 
 
-def result_of(row: dict, clips: dict[str, tuple[float, bool]], runs: Path) -> dict:
-    """A summary row as the table's result: label, speed, baseline, masks, noisy, metrics."""
-    speed, noisy = clips[row["clip"]]
+def result_of(row: dict, clips: dict[str, tuple[float, str]], runs: Path) -> dict:
+    """A summary row as the table's result: label, speed, baseline, masks, clip kind, metrics."""
+    speed, kind = clips[row["clip"]]
     m = dict(row["metrics"])
     m["wall_s"] = row.get("wall_s")
     m["rss_growth_mb"] = rss_growth_mb(runs / row["run"])
     return {"label": row["config"], "speed": speed,
             "baseline": float(row["overrides"]["sampling.baseline_m"]),
-            "masks": "truth" if row["model"] == "truth" else "model", "noisy": noisy,
-            "metrics": m}
+            "masks": "truth" if row["model"] == "truth" else "model", "noisy": kind == "noisy",
+            "kind": kind, "metrics": m}
 
 
 def _f(v: object, scale: float = 1.0, digits: int = 1, pct: bool = False) -> str:
@@ -172,9 +209,9 @@ def _f(v: object, scale: float = 1.0, digits: int = 1, pct: bool = False) -> str
 
 
 HEADER = (
-    "| config | kt | baseline m | masks | INS noise + 50 ms | inside < 7 km | inside > 11 km | "
-    "first inside km | outliers > 1 km | it. median ms | it. p95 ms | between samples ms | "
-    "real time | peak MB | RSS growth MB |"
+    "| config | kt | baseline m | masks | clip | inside < 7 km | inside > 11 km | "
+    "worst 1 km bin < 10 km | first inside km | outliers > 1 km | wind error at 8 km m/s | "
+    "it. median ms | it. p95 ms | between samples ms | real time | peak MB | RSS growth MB |"
 )
 
 
@@ -184,12 +221,16 @@ def table_row(r: dict) -> str:
         m.get("iteration_ms_median") is not None
         and m["iteration_ms_median"] < m["sample_interval_ms_median"]
     )
-    noisy = "yes" if r["noisy"] else "no"
+    kind = {"clean": "clean", "noisy": "INS noise + 50 ms", "flight": "flight-like"}[
+        r.get("kind", "noisy" if r["noisy"] else "clean")
+    ]
     return (
-        f"| {r['label']} | {r['speed']:.0f} | {r['baseline']:.0f} | {r['masks']} | {noisy} | "
+        f"| {r['label']} | {r['speed']:.0f} | {r['baseline']:.0f} | {r['masks']} | {kind} | "
         f"{_f(m.get('inside_share_lt7km'), pct=True)} | "
         f"{_f(m.get('inside_share_gt11km'), pct=True)} | "
+        f"{_f(m.get('inside_share_worst_bin_lt10km'), pct=True)} | "
         f"{_f(m.get('first_inside_m'), 1e-3)} | {_f(m.get('outliers_gt1km_share'), pct=True)} | "
+        f"{_f(m.get('wind_error_at_8km_ms'), digits=2)} | "
         f"{_f(m.get('iteration_ms_median'), digits=0)} | "
         f"{_f(m.get('iteration_ms_p95'), digits=0)} | "
         f"{_f(m.get('sample_interval_ms_median'), digits=0)} | {'yes' if rt else 'NO'} | "
@@ -224,6 +265,32 @@ def check_bars(results: list[dict]) -> list[str]:
             )
     if not any(line.startswith("FAIL real time") for line in lines):
         lines.append("PASS real time in every configuration")
+    lines += flight_bars(results)
+    return lines
+
+
+def flight_bars(results: list[dict]) -> list[str]:
+    """Issue 12's bars on the flight-like clips (flight.yaml, the wind not given): every 1 km
+    bin from 10 km in >= 95 % inside, first inside beyond 10 km, outliers over 1 km <= 1 %,
+    the wind within 1 m/s at 8 km, p95 iteration below half the time between sample frames."""
+    lines = []
+    for r in results:
+        if r.get("kind") != "flight" or r["label"] != "flight":
+            continue
+        m = r["metrics"]
+        worst, first = m.get("inside_share_worst_bin_lt10km"), m.get("first_inside_m")
+        out1, wind = m.get("outliers_gt1km_share"), m.get("wind_error_at_8km_ms")
+        p95, gap = m.get("iteration_ms_p95"), m.get("sample_interval_ms_median")
+        checks = [
+            (worst is not None and worst >= 0.95, f"worst bin {_f(worst, pct=True)} (>= 95 %)"),
+            (first is not None and first > 10000, f"first inside {_f(first, 1e-3)} km (> 10)"),
+            (out1 is not None and out1 <= 0.01, f"outliers > 1 km {_f(out1, pct=True)} (<= 1 %)"),
+            (wind is not None and wind <= 1.0, f"wind error {_f(wind, digits=2)} m/s (<= 1)"),
+            (p95 is not None and gap is not None and p95 < gap / 2,
+             f"p95 {_f(p95, digits=0)} ms (< {_f(gap and gap / 2, digits=0)})"),
+        ]
+        head = f"flight {r['speed']:.0f} kt {r['baseline']:.0f} m {r['masks']}:"
+        lines.append(" ".join([head, *(("PASS " if ok else "FAIL ") + t for ok, t in checks)]))
     return lines
 
 
@@ -253,6 +320,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ablate-baselines", default="200", help="baselines of the ablation runs")
     ap.add_argument("--skip-main", action="store_true", help="only the ablation runs")
     ap.add_argument("--configs", default="paper,default")
+    ap.add_argument(
+        "--flight",
+        action="store_true",
+        help="add the flight-like clips (paper-approach-flightlike, issue 12) at each speed",
+    )
+    ap.add_argument("--flight-only", action="store_true", help="only the flight-like clips")
+    ap.add_argument("--flight-configs", default="default,flight",
+                    help="configs run on the flight-like clips (the wind is never given)")
     ap.add_argument("--baselines", default="50,200")
     ap.add_argument("--workers", type=int, default=2,
                     help="render processes, and the local cluster's worker processes")
@@ -274,16 +349,20 @@ def main(argv: list[str] | None = None) -> int:
         speeds = tuple(float(v) for v in args.speeds.split(","))
     fps = args.fps or (2.5 if args.quick else 10.0)
     max_frames = args.max_frames or (270 if args.quick else None)
-    noisy_set = (False, True) if (not args.quick or args.noisy) else (False,)
-    clips = [(render(out, speed, noisy, fps, max_frames, args.workers), speed, noisy)
-             for speed in speeds for noisy in noisy_set]
+    kinds = ["clean", "noisy"] if (not args.quick or args.noisy) else ["clean"]
+    if args.flight_only:
+        kinds = []
+    if args.flight or args.flight_only:
+        kinds.append("flight")
+    clips = [(render(out, speed, kind, fps, max_frames, args.workers), speed, kind)
+             for speed in speeds for kind in kinds]
     spec = {"name": "bench_pipeline", "max_frames": None, "threads": args.threads,
             "report": False, "groups": campaign_groups(clips, args)}
     spec_path = out / "bench_pipeline_campaign.yaml"
     spec_path.write_text(yaml.safe_dump(spec, sort_keys=False, allow_unicode=True))
     done = run_campaign(load_campaign(spec_path), out / "campaign", scheduler=args.scheduler,
                         workers=args.workers, echo=lambda line: print(line, flush=True))
-    by_label = {c.name: (speed, noisy) for c, speed, noisy in clips}
+    by_label = {c.name: (speed, kind) for c, speed, kind in clips}
     results = [result_of(r, by_label, out / "campaign" / "runs")
                for r in done.rows if r["status"] == "ok"]
     failed = [f"FAIL run {r['run']}: {r.get('error')}" for r in done.rows if r["status"] != "ok"]

@@ -14,6 +14,7 @@ from pathlib import Path
 from skysense.core.config import load_config
 from skysense.core.errors import ConfigError
 from skysense.core.paths import config_path, known_configs
+from skysense.inference.wind_estimate import WindEstimateConfig
 
 #: where the shipped configurations live (the repository's ``configs/pipeline``).
 
@@ -164,10 +165,44 @@ class GridConfig:
 
 @dataclass(frozen=True)
 class WindConfig:
-    """Known wind at flight level, removed from cloud motion before triangulation."""
+    """The wind at the clouds' level, removed from cloud motion before triangulation.
+
+    ``ned_ms`` is a known (or guessed) wind; with ``estimate.enabled`` the wind is estimated
+    from the tracks every sample frame (``wind_estimate``) and ``ned_ms`` is only its prior.
+    """
 
     remove: bool = False
     ned_ms: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    estimate: WindEstimateConfig = field(default_factory=WindEstimateConfig)
+
+
+@dataclass(frozen=True)
+class AdjustmentConfig:
+    """The sliding-window bundle adjustment (``adjustment``): the last ``window`` sample frames'
+    poses and the tracks' points refined together, the INS poses as priors.
+
+    The priors' 1-sigma come from clip.yaml's ``ins_accuracy`` unless set here.
+    """
+
+    enabled: bool = False
+    window: int = 10
+    loss_px: float = 1.0
+    max_points_per_track: int = 40
+    max_iterations: int = 20
+    estimate_time_offset: bool = False
+    time_offset_sigma_s: float = 0.1
+    position_sigma_m: float | None = None
+    attitude_sigma_deg: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.window < 2 or self.max_points_per_track < 1 or self.max_iterations < 1:
+            raise ConfigError(
+                "adjustment.window must be >= 2, max_points_per_track and max_iterations >= 1"
+            )
+        sig = [self.loss_px, self.time_offset_sigma_s]
+        sig += [v for v in (self.position_sigma_m, self.attitude_sigma_deg) if v is not None]
+        if not all(v > 0 for v in sig):
+            raise ConfigError("adjustment: loss_px and every sigma must be > 0")
 
 
 @dataclass(frozen=True)
@@ -184,6 +219,7 @@ class PipelineConfig:
     cluster: ClusterConfig = field(default_factory=ClusterConfig)
     grid: GridConfig = field(default_factory=GridConfig)
     wind: WindConfig = field(default_factory=WindConfig)
+    adjustment: AdjustmentConfig = field(default_factory=AdjustmentConfig)
 
 
 def resolve_config_path(path_or_name: str | Path) -> Path:

@@ -73,6 +73,7 @@ def iteration_row(
         "t": up.t,
         "baseline_m": up.baseline_m,
         **up.counts,
+        **up.estimates,
         "density": up.density,
         "iteration_ms": up.iteration_ms,
         "segment_ms": up.segment_ms,

@@ -160,6 +160,7 @@ def _run_into(
         origin=info.origin,
         lever_arm=np.asarray(info.lever_arm_body),
         rng=rng if rng is not None else np.random.default_rng(0),
+        nav_accuracy=info.nav_accuracy,
     )
     meta = clip.meta if max_frames is None else clip.meta[:max_frames]
     rec = RunRecorder(pipe, clip, snapshot_m, len(meta))

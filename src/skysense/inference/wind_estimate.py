@@ -24,7 +24,7 @@ variance ``UNOBSERVED_SIGMA_MS²`` and keeps the prior's value (or 0) there.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -57,6 +57,19 @@ class WindEstimateConfig:
         min_views: fewest views a point needs to count.
         gate_chi2: Mahalanobis² of the innovation beyond which a measurement is rejected
             (16.27 = χ²(3) at 99.9 %).
+        along_track_sigma_ms: > 0 holds the wind along the flight path at the prior with this
+            standard deviation (m/s), as the vertical is held; None frees it. In straight
+            flight it is unobservable (module notes) and noisy tracks otherwise walk it far
+            off; it only scales depths (2 m/s at 250 kt: 1.6 %).
+        floor_sigma_m: an apparent cloud displacement (m) over a track that the measurement's
+            covariance does not see: it counts pixel noise only, not the attitude errors
+            shared by all features of a view (on the flight-like clips it was 10-30x too
+            confident). Divided by the tracks' mean time span, it is added in quadrature to
+            each axis's standard deviation before the filter takes the measurement: short
+            baselines give short tracks and weaker measurements.
+        adjusted_poses: measure with the sliding-window adjustment's poses (True) or the INS
+            poses (False). The adjustment, run with the wind of the moment, can explain a
+            cloud drift it does not know as a slow yaw of the cameras; the INS poses cannot.
     """
 
     enabled: bool = False
@@ -68,6 +81,9 @@ class WindEstimateConfig:
     min_points: int = 20
     min_views: int = 3
     gate_chi2: float = CHI2_3DOF_999
+    along_track_sigma_ms: float | None = None
+    floor_sigma_m: float = 0.0
+    adjusted_poses: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -83,6 +99,10 @@ class WindEstimateConfig:
         check_range(self.min_points, "wind.min_points", low=2)
         check_range(self.min_views, "wind.min_views", low=3)
         check_range(self.gate_chi2, "wind.gate_chi2", low=0, low_open=True)
+        check_range(self.floor_sigma_m, "wind.floor_sigma_m", low=0)
+        if self.along_track_sigma_ms is not None:
+            check_range(self.along_track_sigma_ms, "wind.along_track_sigma_ms", low=0,
+                        low_open=True)
 
 
 @dataclass(frozen=True)
@@ -293,6 +313,7 @@ def measure_wind(
     prior: tuple[np.ndarray, np.ndarray] | None = None,
     min_points: int = 20,
     min_views: int = 3,
+    along_track_sigma_ms: float | None = None,
 ) -> WindMeasurement | None:
     """Measure the wind from feature tracks, solving all points and the wind jointly.
 
@@ -309,6 +330,8 @@ def measure_wind(
             solve (the result includes it: do not feed it to a filter holding the same prior).
         min_points: fewest points seen in ``min_views`` views for a measurement.
         min_views: fewest views for a point to count.
+        along_track_sigma_ms: a pseudo-observation holding the wind along the tracks' mean
+            ground velocity at the prior (or 0) with this standard deviation; None frees it.
 
     Returns:
         The measurement, or None when too few points/views or the system is singular.
@@ -322,6 +345,10 @@ def measure_wind(
         w_ref = check_shape(np.array(prior[0], np.float64), [3], "prior wind")
         prior_info = np.linalg.inv(check_shape(np.asarray(prior[1], np.float64), [3, 3], "cov"))
     fixed = np.diag([0.0, 0.0, 1.0 / vertical_sigma_ms**2]) + prior_info
+    if along_track_sigma_ms is not None:
+        v_dir = s["velocity"] / max(float(np.linalg.norm(s["velocity"])), 1e-9)
+        along = np.outer(v_dir, v_dir) / along_track_sigma_ms**2
+        fixed, prior_info = fixed + along, prior_info + along
     fixed_rhs = prior_info @ w_ref
     n_params = 3 * s["uv"].shape[1] + 3
     valid, tau2 = s["valid"], _two(s["tau"])
@@ -382,6 +409,14 @@ def measure_wind(
     inl = err[err <= huber_px]
     rms = float(np.sqrt(np.mean(inl**2))) if inl.size else float("nan")
     return WindMeasurement(w, cov, int(ok.sum()), int(s["n_tracks"]), rms, n_unobserved)
+
+
+def with_floor(measurement: WindMeasurement, floor_sigma_ms: float) -> WindMeasurement:
+    """The measurement with ``floor_sigma_ms²`` added to each axis's variance (errors its
+    pixel-noise covariance does not see, e.g. the attitude errors shared by a view)."""
+    if floor_sigma_ms <= 0:
+        return measurement
+    return replace(measurement, cov=measurement.cov + np.eye(3) * floor_sigma_ms**2)
 
 
 class WindFilter:

@@ -1,0 +1,104 @@
+# skysense's flight preset (issue 12): default.yaml plus what a real flight needs, the wind
+# estimated from the images and the sliding-window adjustment of poses and points with the
+# INS poses as priors (clip.yaml nav_accuracy). Chosen on the flight-like clips by
+# benchmarks/bench_pipeline.py --flight --ablate (flips each part); see the notes below.
+name: flight
+sampling:
+  baseline_m: 200.0
+features:
+  images: [raw, clahe, blur]
+  detectors: [shi_tomasi, orb]
+  shi_tomasi_max_corners: 400
+  shi_tomasi_quality: 0.01
+  shi_tomasi_min_distance_px: 7.0
+  orb_features: 400
+  max_per_frame: 2000
+tracking:
+  max_tracks: 10
+  max_frames_per_track: 10
+  lk_window_px: 21
+  lk_levels: 4
+  forward_backward_px: 0.0
+filters:
+  contour: true
+  ransac: true
+  ransac_px: 10.0
+  # ON: duplicates across parallel tracks merged. Off at 50 m: outliers > 1 km 12 % (vs 0 %),
+  # inside < 7 km 98.4 % (vs 99.5 %), and 3x the iteration time (no longer real time).
+  merge_duplicates_px: 2.0
+  # ON: a cloud region of the previous sample frame that lost >= 30 % of its area in the new
+  # mask is warped forward by the tracked motion and kept for the contour filter, at most 2
+  # frames in a row; new tracks start only in the fresh mask. paper-approach, 250 kt: with
+  # true masks a no-op at 50 and 200 m; with the shipped n model the same figures (its mask
+  # vanishes from 2.4 km: held 2 frames, +4 cells, all inside, at 50 m). With the mask
+  # withheld in every third sample frame, 50 m: off, first inside 4.6 km (vs 14.7 km) and
+  # 0-12 % of the occupied cells per 1 km bin; on, 14.7 km and 83-99 % (inside < 7 km
+  # 99.85 % vs 99.86 %). At 200 m: off 10.6 km, 0-4 %; on 14.3 km (as clean), 83-100 %.
+  # Costs about 5 ms per 800x600 sample frame.
+  mask_hold_frames: 2
+  mask_hold_min_loss: 0.3
+triangulation:
+  # OFF: absolute poses for every view. The paper's poses relative to the initial frame are
+  # the same projective geometry in float64; the benchmark showed identical figures.
+  absolute_poses: false
+  refine: true
+  # ON: points whose rays meet flatter than this are held back (focus of expansion). Off at
+  # 50 m: inside > 11 km 89 % (vs 100 %); at 200 m no change.
+  min_angle_deg: 0.3
+plausibility:
+  max_reprojection_px: 10.0
+  max_range_m: 20000.0
+cluster:
+  enabled: true
+  eps_m: 300.0
+  min_samples: 5
+grid:
+  cell_m: 300.0
+  full_evidence_points: 20
+  gain: 0.25
+  decay: 0.75
+  occupied: 0.5
+  # ON: only cells the camera could see decay. Off: inside < 7 km 98.8 % (vs 99.3 %) at 200 m,
+  # 99.2 % (vs 99.5 %) at 50 m; memory stays bounded by extent_m.
+  decay_visible_only: true
+  # ON: free and occluded/outside-view cells in the 2D grid (figure 3a's white and orange).
+  # Display only: the 3D metrics are identical either way.
+  free_occluded_2d: true
+  min_p: 0.001
+  extent_m: 30000.0
+wind:
+  # a given wind (skysense run --wind-ned N,E,D) is only the estimate's prior here
+  remove: true
+  ned_ms: [0.0, 0.0, 0.0]
+  estimate:
+    # ON: the clouds' common drift measured from the tracks every sample frame and filtered
+    # (inference/wind_estimate.py). paper-approach-flightlike at 250 kt (true masks, wind not
+    # given, the adjustment on): wind error at 8 km 0.8-1.0 m/s; off, the drift of 4-5 m/s
+    # stays in the depths.
+    enabled: true
+    huber_px: 1.0
+    iterations: 3
+    prior_sigma_ms: 5.0
+    # gusts of 0.5 m/s over ~30 s are a random walk of about 0.13 m/s per root second; 0.05
+    # followed the drift too slowly (error at 8 km 1.0-1.4 m/s)
+    process_sigma_ms_per_sqrt_s: 0.15
+    # the along-track wind is unobservable in straight flight and only scales depths; free,
+    # noisy tracks walked it to 17 m/s at 50 m. Held at the prior (--wind-ned, or calm air).
+    along_track_sigma_ms: 0.5
+    # the measurement's own covariance counts pixel noise only and was 10-30x too confident
+    # (the filter then gated every later measurement); 15 m of unseen displacement per track
+    floor_sigma_m: 15.0
+    # measured with the INS poses: the adjustment, run with the wind of the moment, explains
+    # an unknown drift as a slow yaw (with adjusted poses the estimate reached 3 of 4.8 m/s)
+    adjusted_poses: false
+adjustment:
+  # ON: the last 10 sample frames' poses and the tracks' points refined together
+  # (inference/adjustment.py), the INS poses as priors with clip.yaml's nav_accuracy. On
+  # paper-approach-flightlike at 250 kt with true masks and no wind estimate it alone lifted
+  # the worst 1 km bin below 10 km from 77-79 % to 96-97 % (50 and 200 m).
+  enabled: true
+  window: 10
+  loss_px: 1.0
+  max_points_per_track: 40
+  max_iterations: 20
+  estimate_time_offset: false
