@@ -87,22 +87,30 @@ class WindEstimateConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
-            raise ConfigError(f"wind.enabled must be true or false, got {self.enabled!r}")
+            raise ConfigError(f"wind.estimate.enabled must be true or false, got {self.enabled!r}")
         for name in ("iterations", "min_points", "min_views"):
             if not isinstance(getattr(self, name), int) or isinstance(getattr(self, name), bool):
-                raise ConfigError(f"wind.{name} must be an integer, got {getattr(self, name)!r}")
-        check_range(self.huber_px, "wind.huber_px", low=0, low_open=True)
-        check_range(self.iterations, "wind.iterations", low=1, high=20)
-        check_range(self.vertical_sigma_ms, "wind.vertical_sigma_ms", low=0, low_open=True)
-        check_range(self.prior_sigma_ms, "wind.prior_sigma_ms", low=0, low_open=True)
-        check_range(self.process_sigma_ms_per_sqrt_s, "wind.process_sigma_ms_per_sqrt_s", low=0)
-        check_range(self.min_points, "wind.min_points", low=2)
-        check_range(self.min_views, "wind.min_views", low=3)
-        check_range(self.gate_chi2, "wind.gate_chi2", low=0, low_open=True)
-        check_range(self.floor_sigma_m, "wind.floor_sigma_m", low=0)
+                raise ConfigError(
+                    f"wind.estimate.{name} must be an integer, got {getattr(self, name)!r}"
+                )
+        check_range(self.huber_px, "wind.estimate.huber_px", low=0, low_open=True)
+        check_range(self.iterations, "wind.estimate.iterations", low=1, high=20)
+        check_range(self.vertical_sigma_ms, "wind.estimate.vertical_sigma_ms", low=0, low_open=True)
+        check_range(self.prior_sigma_ms, "wind.estimate.prior_sigma_ms", low=0, low_open=True)
+        check_range(
+            self.process_sigma_ms_per_sqrt_s, "wind.estimate.process_sigma_ms_per_sqrt_s", low=0
+        )
+        check_range(self.min_points, "wind.estimate.min_points", low=2)
+        check_range(self.min_views, "wind.estimate.min_views", low=3)
+        check_range(self.gate_chi2, "wind.estimate.gate_chi2", low=0, low_open=True)
+        check_range(self.floor_sigma_m, "wind.estimate.floor_sigma_m", low=0)
         if self.along_track_sigma_ms is not None:
-            check_range(self.along_track_sigma_ms, "wind.along_track_sigma_ms", low=0,
-                        low_open=True)
+            check_range(
+                self.along_track_sigma_ms,
+                "wind.estimate.along_track_sigma_ms",
+                low=0,
+                low_open=True,
+            )
 
 
 @dataclass(frozen=True)
@@ -408,6 +416,11 @@ def measure_wind(
     err = np.sqrt(res[0] ** 2 + res[1] ** 2)[valid]
     inl = err[err <= huber_px]
     rms = float(np.sqrt(np.mean(inl**2))) if inl.size else float("nan")
+    if along_track_sigma_ms is not None:
+        # the hold is a prior, not a measurement: the direction is reported unobserved, so a
+        # filter keeps its own value and uncertainty there
+        cov = cov + np.outer(v_dir, v_dir) * UNOBSERVED_SIGMA_MS**2
+        n_unobserved = max(n_unobserved, 1)
     return WindMeasurement(w, cov, int(ok.sum()), int(s["n_tracks"]), rms, n_unobserved)
 
 
