@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import configparser
 import importlib.util
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -52,4 +53,24 @@ def test_the_estimator_never_reads_what_only_the_scoring_may() -> None:
     hits = [f"{p.name}:{i}" for p in sorted((ROOT / "src" / "skysense" / "inference").rglob("*.py"))
             for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
             if pattern.search(line)]
+    assert not hits, hits
+
+
+#: OpenCV's drawing calls (and the blend the frame pictures tint the mask with)
+CV2_DRAWING = re.compile(
+    r"\bcv2\.(line|circle|putText|polylines|drawContours|drawMarker|rectangle|ellipse"
+    r"|arrowedLine|fillPoly|fillConvexPoly|addWeighted)\b"
+)
+
+
+def test_the_runtime_draws_no_pictures() -> None:
+    """The runtime computes, the report draws (DESIGN.md): no skysense.inference module calls
+    OpenCV's drawing functions; the frame pictures are drawn by skysense.report from views.npz."""
+    files = sorted((ROOT / "src" / "skysense" / "inference").rglob("*.py"))
+    hits = [
+        f"{p.name}:{i}"
+        for p in files
+        for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
+        if CV2_DRAWING.search(line)
+    ]
     assert not hits, hits

@@ -150,6 +150,7 @@ RUN_FILES = (
     "grid.npz",
     "grid.bt",
     "grid.ot",
+    "views.npz",
     "report.html",
 )
 
@@ -211,12 +212,14 @@ def test_run_folder_has_every_file_column_and_key(run_dir: Path) -> None:
 def test_report_rebuilds_from_the_files(run_dir: Path) -> None:
     from skysense.cli import main
 
+    views = sorted(p.name for p in (run_dir / "views").glob("*.jpg"))
     (run_dir / "report.html").unlink()
-    for p in (run_dir / "plots").glob("*.png"):
+    for p in [*(run_dir / "plots").glob("*.png"), *(run_dir / "views").glob("*.jpg")]:
         p.unlink()
     assert main(["report", str(run_dir)]) == 0
     assert (run_dir / "report.html").stat().st_size > 10000
     assert len(list((run_dir / "plots").glob("*.png"))) == 6
+    assert views and sorted(p.name for p in (run_dir / "views").glob("*.jpg")) == views
 
 
 def test_bad_rows_are_skipped_and_counted_bad_frames_refused(tmp_path: Path, capsys) -> None:

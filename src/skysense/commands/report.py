@@ -16,8 +16,9 @@ from skysense.commands.bags import BAG_OUT, write_bag
 def report(run_dir: Path, bag: Path | None) -> None:
     """Rebuild RUN_DIR/plots/*.png and RUN_DIR/report.html from the run's files.
 
-    Reads config.yaml, iterations.csv, metrics.json and grid.npz only (and samples.npz for
-    --bag), so a run copied from another machine (or an older version) can be re-plotted.
+    Reads config.yaml, iterations.csv, metrics.json, grid.npz and views.npz (the frame
+    pictures, views/*.jpg) only (and samples.npz for --bag), so a run copied from another
+    machine (or an older version) can be re-plotted.
     On a campaign folder (skysense campaign) it rebuilds the comparison page,
     CAMPAIGN/report.html, from summary.json and the runs' iterations.csv.
 
@@ -38,13 +39,20 @@ def report(run_dir: Path, bag: Path | None) -> None:
         click.echo(str(build_campaign_page(run_dir, read_summary(run_dir))))
         return
 
+    from skysense.core.errors import DataError
     from skysense.core.files import staged_folder
     from skysense.formats.run import METRICS_FILE, REPORT_FILE
     from skysense.report.page import check_run_folder
 
     check_run_folder(run_dir)
-    with staged_folder(run_dir, METRICS_FILE, "run", keep=True) as staged:
-        build_report(staged)  # in a copy of the run (hard links), swapped in whole
+    staged = None
+    try:
+        with staged_folder(run_dir, METRICS_FILE, "run", keep=True) as staged:
+            build_report(staged)  # in a copy of the run (hard links), swapped in whole
+    except DataError as exc:  # a broken file is named where it is, not in the copy
+        if staged is None or exc.path is None or not exc.path.is_relative_to(staged):
+            raise
+        raise DataError(exc.message, run_dir / exc.path.relative_to(staged)) from exc
     click.echo(str(run_dir / REPORT_FILE))
     if bag is not None:
         write_bag(run_dir, bag)

@@ -53,7 +53,7 @@ from skysense.commands.bags import BAG_OUT, write_bag
 @click.option(
     "--no-report",
     is_flag=True,
-    help="Skip plots and report.html (build later with skysense report).",
+    help="Skip plots, views/*.jpg and report.html (build later with skysense report).",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seeds RANSAC.")
 @click.option(

@@ -11,9 +11,12 @@ import csv
 import io
 import json
 import math
+import zipfile
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from skysense.core.errors import DataError
@@ -27,7 +30,9 @@ SAMPLES_FILE = "samples.npz"  # per sample frame: new points, both grids (format
 OCTOMAP_BT = "grid.bt"
 OCTOMAP_OT = "grid.ot"
 PLOTS_DIR = "plots"
-VIEWS_DIR = "views"  # sample frames with mask outline, tracks and new points (JPEG)
+VIEWS_FILE = "views.npz"  # what the report draws views/*.jpg from (``FrameView``)
+VIEWS_DIR = "views"  # sample frames with mask outline, tracks and new points (JPEG, report)
+VIEW_JPEG_QUALITY = 90  #: the frame's quality in views.npz
 REPORT_FILE = "report.html"
 
 #: iterations.csv: one row per sample frame, these columns first (DESIGN.md), extras after.
@@ -171,3 +176,115 @@ def read_grid_npz(path: str | Path) -> dict[str, np.ndarray]:
             return {k: z[k] for k in z.files}
     except (OSError, ValueError) as exc:
         raise DataError(f"cannot read grid: {exc}", p) from exc
+
+
+@dataclass(frozen=True)
+class FrameView:
+    """One sample frame's picture as data; the report draws it into ``views/NN_label.jpg``.
+
+    Attributes:
+        label: the snapshot it was taken at ("8.0 km", "t = 12 s", "end"); names the file.
+        caption: the line written in the picture's top-left corner.
+        jpeg: the frame (gray or BGR) as JPEG bytes (``encode_frame``).
+        mask: the HxW bool cloud mask the pipeline used, or None.
+        tracks: per live track its (V, N, 2) float32 raw pixel path, oldest view first.
+        points_px: (M, 2) pixels of this frame's triangulated points, those in front of the
+            camera and inside the image.
+    """
+
+    label: str
+    caption: str
+    jpeg: bytes
+    mask: np.ndarray | None
+    tracks: list[np.ndarray]
+    points_px: np.ndarray
+
+    def image(self) -> np.ndarray:
+        """The frame, decoded (HxW or HxWx3 uint8).
+
+        Raises:
+            ValueError: the bytes are not an image.
+        """
+        img = cv2.imdecode(np.frombuffer(self.jpeg, np.uint8), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise ValueError(f"view {self.label!r}: its frame is not a JPEG")
+        return img
+
+
+def encode_frame(image: np.ndarray, quality: int = VIEW_JPEG_QUALITY) -> bytes:
+    """A frame (gray, BGR or BGRA) as JPEG bytes for ``FrameView.jpeg``."""
+    img = image if image.ndim == 2 else np.ascontiguousarray(image[..., :3])
+    ok, data = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise ValueError(f"cannot encode a frame of shape {image.shape} as JPEG")
+    return data.tobytes()
+
+
+def views_arrays(views: Sequence[FrameView]) -> dict[str, np.ndarray]:
+    """The arrays of views.npz: ``n_views`` and per view ``view{i}_*`` (ragged tracks flat)."""
+    out: dict[str, np.ndarray] = {"n_views": np.array(len(views), np.int64)}
+    for i, v in enumerate(views):
+        mask = np.zeros((0, 0), bool) if v.mask is None else np.asarray(v.mask, bool)
+        tracks = [np.asarray(t, np.float32).reshape(t.shape[0], -1, 2) for t in v.tracks]
+        flat = [t.reshape(-1, 2) for t in tracks]
+        out[f"view{i}_label"] = np.array(v.label)
+        out[f"view{i}_caption"] = np.array(v.caption)
+        out[f"view{i}_jpeg"] = np.frombuffer(v.jpeg, np.uint8)
+        out[f"view{i}_mask_shape"] = np.array(mask.shape, np.int64)
+        out[f"view{i}_mask_bits"] = np.packbits(mask.ravel())
+        out[f"view{i}_track_shape"] = np.array([t.shape[:2] for t in tracks], np.int64)
+        out[f"view{i}_track_px"] = np.concatenate(flat) if flat else np.zeros((0, 2), np.float32)
+        out[f"view{i}_points_px"] = np.asarray(v.points_px, np.float64).reshape(-1, 2)
+    return out
+
+
+def write_views_npz(path: str | Path, views: Sequence[FrameView]) -> None:
+    """Write views.npz (aside, then into place)."""
+    write_npz_atomic(path, views_arrays(views))
+
+
+def _view_from(z: Mapping[str, np.ndarray], i: int) -> FrameView:
+    pre = f"view{i}_"
+    h, w = (int(n) for n in z[pre + "mask_shape"])
+    mask = None
+    if h * w:
+        bits = z[pre + "mask_bits"]
+        if bits.shape != (-(-h * w // 8),):
+            raise ValueError(f"view {i}: {bits.shape[0]} mask bytes for a {h}x{w} mask")
+        mask = np.unpackbits(bits, count=h * w).reshape(h, w).astype(bool)
+    shapes, flat = z[pre + "track_shape"].reshape(-1, 2), z[pre + "track_px"].reshape(-1, 2)
+    ends = np.cumsum([0, *(int(a) * int(b) for a, b in shapes)])
+    if ends[-1] != len(flat):
+        raise ValueError(f"view {i}: {len(flat)} track pixels, the shapes say {ends[-1]}")
+    tracks = [
+        flat[ends[k] : ends[k + 1]].astype(np.float32).reshape(int(a), int(b), 2)
+        for k, (a, b) in enumerate(shapes)
+    ]
+    view = FrameView(
+        str(z[pre + "label"][()]),
+        str(z[pre + "caption"][()]),
+        z[pre + "jpeg"].astype(np.uint8).tobytes(),
+        mask,
+        tracks,
+        z[pre + "points_px"].astype(np.float64).reshape(-1, 2),
+    )
+    view.image()  # a frame that does not decode is a broken file, said here
+    return view
+
+
+def read_views_npz(path: str | Path) -> list[FrameView]:
+    """Read views.npz back.
+
+    Raises:
+        DataError: the file is missing, unreadable or not a views file (one line).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DataError("missing: the run predates views.npz; rerun skysense run", p)
+    try:
+        with np.load(p, allow_pickle=False) as npz:
+            z = {k: npz[k] for k in npz.files}
+        return [_view_from(z, i) for i in range(int(z["n_views"]))]
+    except (OSError, EOFError, zipfile.BadZipFile, LookupError, TypeError, ValueError) as exc:
+        why = " ".join(str(exc).split()) or type(exc).__name__
+        raise DataError(f"not a views file ({why}); rerun skysense run", p) from exc

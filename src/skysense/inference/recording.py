@@ -2,7 +2,8 @@
 
 ``runner.run_clip`` drives the pipeline; this module turns each Update into an iterations.csv
 row (occupied cells inside/outside the truth volumes, outlier bins, distance to the nearest
-cloud) and keeps the grid snapshots the report's figures 3a and 11 show.
+cloud) and keeps the grid snapshots the report's figures 3a and 11 show and, as data, the
+sample frames its pictures are drawn from (``formats.run.FrameView``, views.npz).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from skysense.formats.clip import Clip
-from skysense.inference.frame_view import draw_frame_view
+from skysense.formats.run import FrameView, encode_frame
 from skysense.inference.pipeline import Pipeline, Update
 from skysense.metrics.estimation import cells_vs_truth, nearest_centre_distance, outlier_bins
 from skysense.metrics.truth import clip_truth_motion
@@ -149,8 +150,8 @@ class RunRecorder:
         self.last: Update | None = None
         self.peak_cells, self.peak = 0, None
         self.camera = clip.info.camera
-        #: (label, BGR picture) of the frames where distance or time snapshots were taken
-        self.views: list[tuple[str, np.ndarray]] = []
+        #: the frames where distance or time snapshots were taken, as data (views.npz)
+        self.views: list[FrameView] = []
         #: one record per sample frame (``sample_record``), for samples.npz
         self.samples: list[dict[str, np.ndarray]] = []
         self._last_image: np.ndarray | None = None  # the latest sample frame (for the end view)
@@ -179,10 +180,20 @@ class RunRecorder:
         caption = (
             f"frame {up.frame}: {where}{len(self.pipe.tracks)} tracks, {len(up.points)} new points"
         )
-        view = draw_frame_view(
-            image, up.mask, self.pipe.tracks, up.points, up.pose, self.camera, caption
+        px = np.zeros((0, 2))
+        if len(up.points):
+            px, front = up.pose.project(self.camera, np.asarray(up.points, float))
+            px = px[front & self.camera.in_image(px)]
+        self.views.append(
+            FrameView(
+                label,
+                caption,
+                encode_frame(image),
+                None if up.mask is None else np.asarray(up.mask, bool).copy(),
+                [np.array(tr.obs, np.float32) for tr in self.pipe.tracks],
+                px,
+            )
         )
-        self.views.append((label, view))
 
     def _sample(self, i: int, up: Update, image: np.ndarray | None = None) -> None:
         true_wind = np.full(3, math.nan)

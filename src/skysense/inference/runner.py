@@ -3,8 +3,9 @@
 This is the file side of ``skysense run``: it reads frames and masks only when the pipeline
 wants them (sample frames), scores the grid against ``truth.yaml`` when the clip has one,
 keeps snapshots of the grids at chosen distances for the figures, and writes
-``config.yaml``, ``iterations.csv``, ``metrics.json``, ``grid.npz`` and ``grid.bt``/``grid.ot``.
-Plots and the page are the report's job (``skysense.report``).
+``config.yaml``, ``iterations.csv``, ``metrics.json``, ``grid.npz``, ``grid.bt``/``grid.ot``,
+``samples.npz`` and ``views.npz``. Plots, the frame pictures and the page are the report's job
+(``skysense.report``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from skysense.core.config import dump_config
@@ -22,7 +22,6 @@ from skysense.core.errors import DataError
 from skysense.core.files import (
     check_replaceable,
     staged_folder,
-    write_bytes_atomic,
     write_text_atomic,
 )
 from skysense.core.progress import progress_bar
@@ -35,10 +34,11 @@ from skysense.formats.run import (
     OCTOMAP_BT,
     OCTOMAP_OT,
     SAMPLES_FILE,
-    VIEWS_DIR,
+    VIEWS_FILE,
     iterations_csv_text,
     write_metrics_json,
     write_npz_atomic,
+    write_views_npz,
 )
 from skysense.formats.samples import write_samples_npz
 from skysense.formats.segmentation import Segmentation
@@ -186,7 +186,7 @@ def _run_into(
     _write(
         out, config, rec.rows, metrics, pipe, snaps, None if rec.lo is None else (rec.lo, rec.hi)
     )
-    _write_views(out / VIEWS_DIR, rec.views)
+    write_views_npz(out / VIEWS_FILE, rec.views)
     write_samples_npz(
         out / SAMPLES_FILE,
         rec.samples,
@@ -250,18 +250,6 @@ def _metrics(
     else:
         m.update(estimation_summary([], None))
     return m
-
-
-def _write_views(folder: Path, views: list[tuple[str, np.ndarray]]) -> None:
-    """The frame pictures as NN_label.jpg, in the (staging) run folder."""
-    if not views:
-        return
-    folder.mkdir(exist_ok=True)
-    for k, (label, img) in enumerate(views):
-        slug = "".join(ch if ch.isalnum() or ch in ".-" else "_" for ch in label).strip("_")
-        ok, data = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])
-        if ok:
-            write_bytes_atomic(folder / f"{k:02d}_{slug}.jpg", data.tobytes())
 
 
 def _write(

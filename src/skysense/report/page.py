@@ -22,12 +22,12 @@ from skysense.formats.run import (
     METRICS_FILE,
     PLOTS_DIR,
     REPORT_FILE,
-    VIEWS_DIR,
     read_grid_npz,
     read_iterations_csv,
     read_metrics_json,
 )
 from skysense.report.captions import caption
+from skysense.report.frame_views import write_frame_views
 
 SUMMARY_KEYS = (
     ("frames", "frames", ""),
@@ -138,11 +138,15 @@ def check_run_folder(run_dir: str | Path) -> None:
 
 
 def build_report(run_dir: str | Path) -> Path:
-    """Rebuild RUN/plots/*.png and RUN/report.html from the run's files; returns the page."""
+    """Rebuild RUN/plots/*.png, RUN/views/*.jpg and RUN/report.html from the run's files.
+
+    Returns the page.
+    """
     run_dir = Path(run_dir)
     check_run_folder(run_dir)
     metrics = read_metrics_json(run_dir / METRICS_FILE)
     pngs = make_plots(run_dir)
+    views = write_frame_views(run_dir)
     config_text = (
         (run_dir / CONFIG_FILE).read_text(encoding="utf-8")
         if (run_dir / CONFIG_FILE).is_file()
@@ -172,7 +176,7 @@ def build_report(run_dir: str | Path) -> Path:
             f"<figcaption>{html.escape(caption(p.stem))}</figcaption></figure>"
         )
     frames = []
-    for p in sorted((run_dir / VIEWS_DIR).glob("*.jpg")):
+    for p in views:
         data = base64.b64encode(p.read_bytes()).decode("ascii")
         label = p.stem.split("_", 1)[-1].replace("_", " ")
         frames.append(
