@@ -284,7 +284,9 @@ def flight_bars(results: list[dict]) -> list[str]:
         checks = [
             (worst is not None and worst >= 0.95, f"worst bin {_f(worst, pct=True)} (>= 95 %)"),
             (first is not None and first > 10000, f"first inside {_f(first, 1e-3)} km (> 10)"),
-            (out1 is not None and out1 <= 0.01, f"outliers > 1 km {_f(out1, pct=True)} (<= 1 %)"),
+            (out1 is not None and out1 <= 0.01,
+             f"outliers > 1 km {_f(out1, pct=True)} of the outside cells (<= 1 %; "
+             f"{_f(m.get('outliers_gt1km_of_occupied'), pct=True, digits=2)} of all occupied)"),
             (wind is not None and wind <= 1.0, f"wind error {_f(wind, digits=2)} m/s (<= 1)"),
             (p95 is not None and gap is not None and p95 < gap / 2,
              f"p95 {_f(p95, digits=0)} ms (< {_f(gap and gap / 2, digits=0)})"),

@@ -31,6 +31,15 @@ def test_bins_pool_cells_within_each_kilometre() -> None:
     assert summary["inside_share_by_km"] == {"9": pytest.approx(0.5), "8": pytest.approx(0.9)}
 
 
+def test_far_outliers_are_also_counted_against_every_occupied_cell() -> None:
+    # 2 outside cells, one of them over 1 km away, among 10 occupied: 50 % of the outside
+    # cells but 10 % of the occupied ones
+    rows = [_row(9000, 4, 1), _row(8000, 4, 1, outlier_2001_5000=1)]
+    summary = estimation_summary(rows, None)
+    assert summary["outliers_gt1km_share"] == pytest.approx(0.5)
+    assert summary["outliers_gt1km_of_occupied"] == pytest.approx(0.1)
+
+
 def test_wind_error_is_read_on_the_first_frame_inside_8_km() -> None:
     rows = [
         _row(9000, 1, 0, wind_n_ms=0.0, wind_e_ms=0.0, true_wind_n=0.0, true_wind_e=3.0),

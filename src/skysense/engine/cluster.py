@@ -67,7 +67,13 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     n = local_cores() if workers is None else int(workers)
     if n < 1:
         raise ConfigError(f"--workers must be at least 1, got {n}")
-    with warnings.catch_warnings():  # "port 8787 in use": another is taken, and printed
+    import dask
+
+    # The workers' statistical profiler takes the GIL every 10 ms to walk the task's stack;
+    # the pipeline is many short numpy calls from Python, and its iteration times in a
+    # campaign came out about 1.5x those of the same run outside one. Off for local clusters
+    # (a shared cluster's operator decides for theirs: distributed.worker.profile.enabled).
+    with warnings.catch_warnings(), dask.config.set({"distributed.worker.profile.enabled": False}):
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         cluster = LocalCluster(
             n_workers=n,

@@ -181,7 +181,10 @@ class AdjustmentConfig:
     """The sliding-window bundle adjustment (``adjustment``): the last ``window`` sample frames'
     poses and the tracks' points refined together, the INS poses as priors.
 
-    The priors' 1-sigma come from clip.yaml's ``ins_accuracy`` unless set here.
+    The priors' 1-sigma come from clip.yaml's ``nav_accuracy`` unless set here.
+    ``min_interval_s`` > 0 adjusts at most that often (short baselines at high speed leave
+    too little time per sample frame); views not adjusted take the latest adjustment's
+    correction of the newest view (INS errors are mostly bias and slow drift).
     """
 
     enabled: bool = False
@@ -193,8 +196,11 @@ class AdjustmentConfig:
     time_offset_sigma_s: float = 0.1
     position_sigma_m: float | None = None
     attitude_sigma_deg: float | None = None
+    min_interval_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.min_interval_s < 0:
+            raise ConfigError(f"adjustment.min_interval_s must be >= 0, got {self.min_interval_s}")
         if self.window < 2 or self.max_points_per_track < 1 or self.max_iterations < 1:
             raise ConfigError(
                 "adjustment.window must be >= 2, max_points_per_track and max_iterations >= 1"

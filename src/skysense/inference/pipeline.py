@@ -187,6 +187,10 @@ class Pipeline:
         #: adjusted poses where the sliding-window adjustment refined them
         self._ins: dict[int, tuple[Pose, float]] = {}
         self._adjusted: dict[int, Pose] = {}
+        self._correction: tuple[np.ndarray, np.ndarray] | None = None
+        self._last_adjust_t = -math.inf
+        self._last_wind_t = -math.inf
+        self._undistort_cache: dict[int, tuple[tuple, np.ndarray]] = {}
         self.wind_filter = wind_filter(config.wind)
         self.wind_prior = np.asarray(
             config.wind.ned_ms if config.wind.remove else (0.0, 0.0, 0.0), float
@@ -281,6 +285,8 @@ class Pipeline:
         while len(self.tracks) > self.config.tracking.max_tracks:
             self.tracks.pop(0)
         self._forget_unused_views()
+        live = {tr.track_id for tr in self.tracks}
+        self._undistort_cache = {k: v for k, v in self._undistort_cache.items() if k in live}
         c["tracks"] = len(self.tracks)
         c["features"] = c["features_detected"] + c["features_tracked"]
         self._prev_gray, self._last_sample_c = gray, pose.C.copy()
@@ -381,8 +387,17 @@ class Pipeline:
         return None
 
     def _track_poses(self, tr: Track) -> list[Pose]:
-        """The track's view poses: adjusted where the window adjustment refined them."""
-        return [self._adjusted.get(s, p) for s, p in zip(tr.samples, tr.poses, strict=True)]
+        """The track's view poses: adjusted where the window adjustment refined them, and
+        otherwise corrected as the latest adjustment corrected its newest view."""
+        return [self._adjusted.get(s) or self._corrected(p) for s, p in
+                zip(tr.samples, tr.poses, strict=True)]
+
+    def _corrected(self, ins: Pose) -> Pose:
+        """An INS pose with the latest adjustment's correction of its newest view applied."""
+        if self._correction is None:
+            return ins
+        dR, dC = self._correction
+        return Pose(dR @ ins.R_nc, ins.C + dC)
 
     def _view_poses(self, tr: Track, t_now: float) -> list[Pose]:
         """The track's poses, moved into the air mass's frame when a wind is removed."""
@@ -393,13 +408,22 @@ class Pipeline:
         return air_mass_poses(poses, tr.times, t_now, w)
 
     def _undistorted(self, tr: Track) -> np.ndarray:
+        """(V, N, 2) undistorted observations of a track, computed once per shape of its obs
+        (the adjustment, the wind and the triangulation of one iteration all need them)."""
+        key = (tr.track_id, tr.obs.shape)
+        hit = self._undistort_cache.get(tr.track_id)
+        if hit is not None and hit[0] == key:
+            return hit[1]
         v, n = tr.obs.shape[:2]
-        return self.camera.undistort_pixels(tr.obs.reshape(-1, 2)).reshape(v, n, 2)
+        und = self.camera.undistort_pixels(tr.obs.reshape(-1, 2)).reshape(v, n, 2)
+        self._undistort_cache[tr.track_id] = (key, und)
+        return und
 
     def _estimate_wind(self, t: float, est: dict[str, float]) -> None:
         """Stage 5a (issue 12): measure the clouds' common drift from the tracks, filter it."""
-        if self.wind_filter is not None:
-            cfg = self.config.wind.estimate
+        cfg = self.config.wind.estimate
+        if self.wind_filter is not None and t - self._last_wind_t >= cfg.min_interval_s:
+            self._last_wind_t = t
             t0 = time.perf_counter()
             views = []
             for tr in self.tracks:
@@ -436,6 +460,7 @@ class Pipeline:
                 meas = with_floor(meas, cfg.floor_sigma_m / max(span, 1e-3))
             self.wind_filter.update(meas, t)
             est["wind_ms"] = (time.perf_counter() - t0) * 1e3
+        if self.wind_filter is not None:
             est["wind_sigma_ms"] = float(np.max(self.wind_filter.sigma_ms[:2]))
             est["wind_updates"] = float(self.wind_filter.n_updates)
         w = self.wind_ned()
@@ -445,7 +470,7 @@ class Pipeline:
     def _adjust(self, t: float, est: dict[str, float]) -> None:
         """Stage 5b (issue 12): refine the window's poses and points together, INS as priors."""
         cfg = self.config.adjustment
-        if not cfg.enabled:
+        if not cfg.enabled or t - self._last_adjust_t < cfg.min_interval_s:
             return
         window = sorted({s for tr in self.tracks if tr.n_views >= 2 for s in tr.samples})
         window = window[-cfg.window :]
@@ -482,6 +507,9 @@ class Pipeline:
         )
         for s, R, C in zip(window, res.R_nc, res.C, strict=True):
             self._adjusted[s] = Pose(R, C)
+        newest = ins[-1]
+        self._correction = (res.R_nc[-1] @ newest.R_nc.T, res.C[-1] - newest.C)
+        self._last_adjust_t = t
         self.time_offset_s = res.time_offset_s
         est["adjust_ms"] = res.ms
         est["adjust_cost_ratio"] = (

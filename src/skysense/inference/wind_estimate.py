@@ -67,6 +67,9 @@ class WindEstimateConfig:
             confident). Divided by the tracks' mean time span, it is added in quadrature to
             each axis's standard deviation before the filter takes the measurement: short
             baselines give short tracks and weaker measurements.
+        min_interval_s: measure at most this often (s; 0: every sample frame). The wind
+            changes slowly; at short baselines and high speed the time is better spent
+            elsewhere.
         adjusted_poses: measure with the sliding-window adjustment's poses (True) or the INS
             poses (False). The adjustment, run with the wind of the moment, can explain a
             cloud drift it does not know as a slow yaw of the cameras; the INS poses cannot.
@@ -83,6 +86,7 @@ class WindEstimateConfig:
     gate_chi2: float = CHI2_3DOF_999
     along_track_sigma_ms: float | None = None
     floor_sigma_m: float = 0.0
+    min_interval_s: float = 0.0
     adjusted_poses: bool = False
 
     def __post_init__(self) -> None:
@@ -104,6 +108,7 @@ class WindEstimateConfig:
         check_range(self.min_views, "wind.estimate.min_views", low=3)
         check_range(self.gate_chi2, "wind.estimate.gate_chi2", low=0, low_open=True)
         check_range(self.floor_sigma_m, "wind.estimate.floor_sigma_m", low=0)
+        check_range(self.min_interval_s, "wind.estimate.min_interval_s", low=0)
         if self.along_track_sigma_ms is not None:
             check_range(
                 self.along_track_sigma_ms,

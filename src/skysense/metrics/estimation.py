@@ -137,7 +137,9 @@ def estimation_summary(
         and ``margin_m`` (``reliable_from_m`` minus the critical distance; negative when the
         estimate became reliable only inside it), ``inside_share_by_km`` (``inside_share_by_km``
         below 10 km, keys "0" … "9") and its worst bin ``inside_share_worst_bin_lt10km``, and
-        ``wind_error_at_8km_ms`` (``wind_error_at``). Values are None where undefined.
+        ``wind_error_at_8km_ms`` (``wind_error_at``), and ``outliers_gt1km_of_occupied`` (the
+        cells over 1 km from any volume over all occupied cells, pooled: with few outside
+        cells, ``outliers_gt1km_share`` swings on a handful). Values are None where undefined.
     """
     rows = [r for r in rows if math.isfinite(float(r.get("dist_nearest_cloud_m", math.nan)))]
     out: dict[str, float | bool | None] = dict.fromkeys(
@@ -151,6 +153,7 @@ def estimation_summary(
             "margin_m",
             "inside_share_worst_bin_lt10km",
             "wind_error_at_8km_ms",
+            "outliers_gt1km_of_occupied",
         )
     )
     out["inside_share_by_km"] = {}
@@ -167,6 +170,8 @@ def estimation_summary(
     far = sum(r["outlier_1001_2000"] + r["outlier_2001_5000"] + r["outlier_gt_5000"] for r in rows)
     outside = sum(r["outside_cells"] for r in rows)
     out["outliers_gt1km_share"] = float(far / outside) if outside else None
+    occupied = outside + sum(r["inside_cells"] for r in rows)
+    out["outliers_gt1km_of_occupied"] = float(far / occupied) if occupied else None
     # The approach ends where the distance is smallest; reliability is judged on the way in.
     dists = np.array([float(r["dist_nearest_cloud_m"]) for r in rows])
     approach = rows[: int(np.argmin(dists)) + 1]
