@@ -99,6 +99,12 @@ adjustment:
   enabled: true
   window: 10
   loss_px: 1.0
-  max_points_per_track: 40
+  # 25 points per track, and at most one adjustment per 0.75 s (at 250 kt and 50 m every
+  # second sample frame; views in between take the latest correction): p95 iteration with
+  # the shipped model 178 ms against 209 ms at 40 points every frame, the same accuracy
+  max_points_per_track: 25
   max_iterations: 20
+  min_interval_s: 0.75
+  # OFF: the shared time offset as a parameter. In straight flight it is invisible to the
+  # images (a common along-track shift); the ablation (flight + time_offset) shows no gain
   estimate_time_offset: false

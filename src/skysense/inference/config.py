@@ -167,8 +167,10 @@ class GridConfig:
 class WindConfig:
     """The wind at the clouds' level, removed from cloud motion before triangulation.
 
-    ``ned_ms`` is a known (or guessed) wind; with ``estimate.enabled`` the wind is estimated
-    from the tracks every sample frame (``wind_estimate``) and ``ned_ms`` is only its prior.
+    ``ned_ms`` is a known (or guessed) wind, removed when ``remove`` is on. With
+    ``estimate.enabled`` the wind is estimated from the tracks every sample frame
+    (``wind_estimate``) and the estimate is always removed (that is what it is for);
+    ``ned_ms`` is then only its prior, and only when ``remove`` is on (else calm air).
     """
 
     remove: bool = False
