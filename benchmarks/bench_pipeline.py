@@ -157,9 +157,7 @@ def campaign_groups(clips: list[tuple[Path, float, str]], args: argparse.Namespa
         if not args.skip_main:
             groups.append({"clips": [str(clip)], "configs": configs.split(","),
                            "overrides": _baselines(args.baselines), "models": masks})
-        if not args.ablate:
-            continue
-        if kind == "flight":
+        if kind == "flight" and (args.ablate or args.flight_ablate):
             for baseline in _baselines(args.ablate_baselines):
                 for _name, label, ov in flight_ablations():
                     groups.append({
@@ -167,6 +165,8 @@ def campaign_groups(clips: list[tuple[Path, float, str]], args: argparse.Namespa
                         "configs": [{"config": "flight", "label": label, "overrides": ov}],
                         "overrides": [baseline], "models": masks,
                     })
+            continue
+        if kind == "flight" or not args.ablate:
             continue
         for baseline in _baselines(args.ablate_baselines):
             for imp, label, ov in ablations():
@@ -254,7 +254,7 @@ def check_bars(results: list[dict]) -> list[str]:
         if (
             r["label"] == "default"
             and r["baseline"] == 200
-            and not r["noisy"]
+            and r.get("kind", "clean") == "clean"
             and r["masks"] == "truth"
         ):
             share, first = m.get("inside_share_lt7km"), m.get("first_inside_m")
@@ -266,6 +266,34 @@ def check_bars(results: list[dict]) -> list[str]:
     if not any(line.startswith("FAIL real time") for line in lines):
         lines.append("PASS real time in every configuration")
     lines += flight_bars(results)
+    lines += clean_bars(results)
+    return lines
+
+
+def clean_bars(results: list[dict]) -> list[str]:
+    """Issue 12: flight.yaml loses nothing on the clips without flight conditions: against
+    default.yaml on the same clip, baseline and masks, inside < 7 km and > 11 km within
+    0.5 % (points) and the first inside cell within 300 m."""
+    key = lambda r: (r["speed"], r["baseline"], r["masks"], r.get("kind"))  # noqa: E731
+    base = {key(r): r["metrics"] for r in results
+            if r["label"] == "default" and r.get("kind") in ("clean", "noisy")}
+    lines = []
+    for r in results:
+        if r["label"] != "flight" or key(r) not in base:
+            continue
+        m, d = r["metrics"], base[key(r)]
+        diffs, ok = [], True
+        for k in ("inside_share_lt7km", "inside_share_gt11km"):
+            if m.get(k) is not None and d.get(k) is not None:
+                delta = 100 * (m[k] - d[k])
+                ok &= delta >= -0.5
+                diffs.append(f"{k[13:]} {delta:+.2f} %")
+        if m.get("first_inside_m") is not None and d.get("first_inside_m") is not None:
+            delta = m["first_inside_m"] - d["first_inside_m"]
+            ok &= delta >= -300
+            diffs.append(f"first inside {delta:+.0f} m")
+        lines.append(f"{'PASS' if ok else 'FAIL'} flight vs default, {r['kind']} "
+                     f"{r['speed']:.0f} kt {r['baseline']:.0f} m {r['masks']}: " + ", ".join(diffs))
     return lines
 
 
@@ -328,6 +356,9 @@ def main(argv: list[str] | None = None) -> int:
         help="add the flight-like clips (paper-approach-flightlike, issue 12) at each speed",
     )
     ap.add_argument("--flight-only", action="store_true", help="only the flight-like clips")
+    ap.add_argument("--flight-ablate", action="store_true",
+                    help="flight.yaml with each flight-condition part flipped, on the flight-like "
+                    "clips only (--ablate does this and default.yaml's ablations)")
     ap.add_argument("--flight-configs", default="default,flight",
                     help="configs run on the flight-like clips (the wind is never given)")
     ap.add_argument("--baselines", default="50,200")
