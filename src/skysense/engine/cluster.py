@@ -69,10 +69,11 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         raise ConfigError(f"--workers must be at least 1, got {n}")
     import dask
 
-    # The workers' statistical profiler takes the GIL every 10 ms to walk the task's stack;
-    # the pipeline is many short numpy calls from Python, and its iteration times in a
-    # campaign came out about 1.5x those of the same run outside one. Off for local clusters
-    # (a shared cluster's operator decides for theirs: distributed.worker.profile.enabled).
+    # The workers' statistical profiler takes the GIL every 10 ms to walk the task's stack,
+    # and the pipeline is many short numpy calls from Python: off for local clusters (a shared
+    # cluster's operator decides for theirs: distributed.worker.profile.enabled). Even so, a
+    # run's iteration times in a campaign worker are about 1.3x those of the same run started
+    # alone (bench-out/flight-bench against direct runs, 2026-12-16): compare like with like.
     with warnings.catch_warnings(), dask.config.set({"distributed.worker.profile.enabled": False}):
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         cluster = LocalCluster(
