@@ -12,6 +12,7 @@ drift with the planted wind (cloud and dots move by ``w t``).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from skysense.core.errors import ConfigError
 from skysense.formats.clip_types import NavAccuracy
@@ -330,6 +332,28 @@ def test_adjustment_pulls_points_to_the_truth_under_attitude_noise(shaky: Scene)
 # --- 3. the estimates' keys and the run's columns ------------------------------------------
 
 
+def test_views_between_adjustments_take_the_latest_correction(shaky: Scene) -> None:
+    """adjustment.min_interval_s: with a long interval only the first possible sample frame
+    is adjusted; later views are not adjusted but corrected as that adjustment corrected its
+    newest view (the INS error is mostly bias and slow drift), R = dR R_ins, C = C_ins + dC."""
+    pipe = make_pipeline(
+        flight_config(**{"adjustment.min_interval_s": 1e6, "wind.estimate.enabled": False})
+    )
+    ups = drive(pipe, shaky, 6)
+    done = [u.sample_index for u in ups if math.isfinite(u.estimates["adjust_ms"])]
+    assert done == [1]  # the first frame with a two-view track, and never again
+    dR, dC = pipe._correction
+    assert np.degrees(np.linalg.norm(Rotation.from_matrix(dR).as_rotvec())) > 1e-4  # it moved
+    tr = max(pipe.tracks, key=lambda t: t.n_views)
+    for s_idx, ins, got in zip(tr.samples, tr.poses, pipe._track_poses(tr), strict=True):
+        if s_idx in pipe._adjusted:
+            assert got is pipe._adjusted[s_idx]
+        else:
+            np.testing.assert_allclose(got.R_nc, dR @ ins.R_nc, atol=1e-12)
+            np.testing.assert_allclose(got.C, ins.C + dC, atol=1e-9)
+    assert any(s_idx not in pipe._adjusted for s_idx in tr.samples)
+
+
 @pytest.mark.parametrize("name", ["default", "flight"])
 def test_estimate_keys_always_exist(windy: Scene, name: str) -> None:
     """Sample frames, frames between them and rows without a pose all carry every
@@ -394,7 +418,16 @@ def test_iterations_csv_has_the_wind_columns_filled_only_with_flight(
     adjust = [r["adjust_ms"] for r in rows[1:]]  # from the second sample frame on
     if name == "flight":
         assert all(math.isfinite(v) for v in cells)
-        assert all(math.isfinite(v) and v > 0 for v in adjust)
+        # flight.yaml adjusts at most every adjustment.min_interval_s: the first possible
+        # sample frame is adjusted, later ones only once that much time has passed
+        gap = cfg.adjustment.min_interval_s
+        done = [r["t"] for r in rows[1:] if math.isfinite(r["adjust_ms"])]
+        assert math.isfinite(adjust[0]) and adjust[0] > 0
+        assert all(b - a >= gap - 1e-9 for a, b in itertools.pairwise(done))
+        assert all(
+            math.isfinite(r["adjust_ms"]) or r["t"] - max(d for d in done if d <= r["t"]) < gap
+            for r in rows[1:]
+        )
         assert rows[-1]["wind_updates"] >= 1  # tracks of 3 views measured the wind
     else:
         assert all(math.isnan(v) for v in cells + adjust)
