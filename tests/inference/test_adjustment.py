@@ -23,12 +23,8 @@ from scipy.spatial.transform import Rotation
 from skysense.core.errors import ConfigError, ShapeError
 from skysense.geometry.camera import Camera
 from skysense.geometry.pose import Pose
-from skysense.inference.adjustment import (
-    _Problem,
-    adjust_window,
-    ins_rates,
-    left_jacobian,
-)
+from skysense.inference.adjustment import adjust_window, ins_rates
+from skysense.inference.adjustment_problem import _Problem, left_jacobian
 from skysense.inference.triangulation import refine_points, triangulate_dlt
 
 CAM = Camera.from_fov(800, 600, 60, 45)

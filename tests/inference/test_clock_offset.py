@@ -26,8 +26,8 @@ def test_offset_moves_the_pose_back_along_velocity_and_turn() -> None:
     pipe = _pipe(0.05)
     p0 = Pose(camera_to_ned(0.0, 0.0, 20.0), np.array([0.0, 0.0, -1000.0]))
     p1 = Pose(camera_to_ned(0.0, 0.0, 21.0), np.array([10.0, 0.0, -1000.0]))
-    assert pipe._clock_corrected(p0, 0.0) is p0  # nothing to difference against yet
-    out = pipe._clock_corrected(p1, 0.1)
+    assert pipe.flight.clock_corrected(p0, 0.0) is p0  # nothing to difference against yet
+    out = pipe.flight.clock_corrected(p1, 0.1)
     np.testing.assert_allclose(out.C, [5.0, 0.0, -1000.0], atol=1e-9)
     np.testing.assert_allclose(out.R_nc, camera_to_ned(0.0, 0.0, 20.5), atol=1e-9)
 
@@ -36,13 +36,14 @@ def test_no_stated_offset_leaves_the_pose_alone() -> None:
     pipe = _pipe(0.0)
     p0 = Pose(camera_to_ned(0.0, 0.0, 0.0), np.zeros(3))
     p1 = Pose(camera_to_ned(0.0, 0.0, 5.0), np.array([10.0, 0.0, 0.0]))
-    pipe._clock_corrected(p0, 0.0)
-    assert pipe._clock_corrected(p1, 0.1) is p1
+    pipe.flight.clock_corrected(p0, 0.0)
+    assert pipe.flight.clock_corrected(p1, 0.1) is p1
 
 
 @pytest.mark.parametrize("offset_s", [-0.02, 0.2])
 def test_the_correction_is_linear_in_the_offset(offset_s: float) -> None:
     pipe = _pipe(offset_s)
-    pipe._clock_corrected(Pose(np.eye(3), np.zeros(3)), 1.0)
-    out = pipe._clock_corrected(Pose(np.eye(3), np.array([0.0, 12.0, 0.0])), 1.5)  # 24 m/s east
+    pipe.flight.clock_corrected(Pose(np.eye(3), np.zeros(3)), 1.0)
+    east = Pose(np.eye(3), np.array([0.0, 12.0, 0.0]))  # 24 m/s east
+    out = pipe.flight.clock_corrected(east, 1.5)
     np.testing.assert_allclose(out.C, [0.0, 12.0 - 24.0 * offset_s, 0.0], atol=1e-9)

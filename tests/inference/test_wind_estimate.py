@@ -26,13 +26,12 @@ from skysense.geometry.camera import Camera
 from skysense.geometry.pose import Pose
 from skysense.inference.wind_estimate import (
     UNOBSERVED_SIGMA_MS,
-    WindEstimateConfig,
-    WindFilter,
     WindMeasurement,
     _project,
     _rows,
     measure_wind,
 )
+from skysense.inference.wind_filter import WindEstimateConfig, WindFilter
 
 CAM = Camera.from_fov(800, 600, 60, 45)
 K = CAM.K

@@ -14,7 +14,7 @@ from pathlib import Path
 from skysense.core.config import load_config
 from skysense.core.errors import ConfigError
 from skysense.core.paths import config_path, known_configs
-from skysense.inference.wind_estimate import WindEstimateConfig
+from skysense.inference.wind_filter import WindEstimateConfig
 
 #: where the shipped configurations live (the repository's ``configs/pipeline``).
 
