@@ -99,8 +99,9 @@ def test_an_interrupted_fallback_swap_is_undone(tmp_path: Path) -> None:
     assert not parked.exists()
 
 
-#: files owned by work in progress elsewhere, still with their own write code
-ELSEWHERE = {"training/trainer.py", "sim/parallel.py", "export/quantize.py"}
+#: files allowed a pattern for another reason: quantize's tempfile is a scratch folder for
+#: onnxruntime's intermediate models (its output is written through core.files)
+ELSEWHERE = {"export/quantize.py"}
 PATTERNS = {
     "temp-and-rename": re.compile(r"os\.replace\(|\.replace\(\w+\)$|tempfile\.|mkstemp"),
     "JSON sanitiser": re.compile(r"def _(plain|jsonable)\("),

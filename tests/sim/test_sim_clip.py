@@ -117,7 +117,7 @@ def test_wind_moves_clouds_and_truth_moves_with_it(tmp_path: Path):
 def test_refuses_to_overwrite_a_foreign_folder(tmp_path: Path, small_paper):
     (tmp_path / "x").mkdir()
     (tmp_path / "x" / "notes.txt").write_text("mine")
-    with pytest.raises(DataError, match="not an earlier output"):
+    with pytest.raises(DataError, match="is not a skysense clip"):
         render_clip(small_paper, tmp_path / "x", workers=1)
     assert (tmp_path / "x" / "notes.txt").read_text() == "mine"
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from skysense.core.errors import ModelFormatError
+from skysense.core.files import write_bytes_atomic
 from skysense.formats.model import (
     DEFAULT_CONF,
     INPUT_NAME,
@@ -182,7 +183,7 @@ def quantize_int8(
             raise ModelFormatError(
                 f"int8 cloud masks overlap the float ones by pixel IoU {iou:.3f} < {min_iou}", src
             )
-        os.replace(q, out)
+        write_bytes_atomic(out, q.read_bytes())
     return QuantizeResult(out, len(images), iou, out.stat().st_size)
 
 

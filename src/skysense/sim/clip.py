@@ -12,13 +12,13 @@ truth_motion.csv, each box's own offset and velocity at every frame time) and ``
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from skysense.core.config import to_plain
+from skysense.core.files import staged_folder
 from skysense.datasets.writers import write_image
 from skysense.formats.clip import (
     ClipInfo,
@@ -33,7 +33,7 @@ from skysense.metrics.truth import TRUTH_MOTION_COLUMNS
 from skysense.sim.blobtrace import screen_boxes
 from skysense.sim.clouds import blob_half_extents
 from skysense.sim.ins_errors import ins_error_series
-from skysense.sim.parallel import Progress, move_into_place, parallel_map, staging_dir
+from skysense.sim.parallel import Progress, parallel_map
 from skysense.sim.render import render
 from skysense.sim.sampling import scenario_world
 from skysense.sim.scenario import Scenario, scenario_frame_times
@@ -203,8 +203,7 @@ def render_clip(
     out = Path(out)
     world = scenario_world(scenario)
     times = scenario_frame_times(scenario, lambda t: any_cloud_in_view(world, scenario, t))
-    tmp = staging_dir(out, "clip.yaml")
-    try:
+    with staged_folder(out, "clip.yaml", "clip") as tmp:
         (tmp / "frames").mkdir()
         (tmp / "masks").mkdir()
         jobs = list(enumerate(times.tolist()))
@@ -248,9 +247,5 @@ def render_clip(
         ]
         write_clip_header(tmp, info, truth)
         write_text_atomic(tmp / "meta.csv", meta_csv_text(meta_rows(scenario, times)))
-        move_into_place(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     duration = float(times[-1]) if len(times) else 0.0
     return ClipSummary(out, len(times), duration, counts)

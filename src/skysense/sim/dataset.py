@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,11 +23,12 @@ import cv2
 import numpy as np
 
 from skysense.core.errors import ConfigError
+from skysense.core.files import staged_folder
 from skysense.datasets.polygons import mask_to_polygons
 from skysense.datasets.writers import write_dataset_yaml, write_sample
 from skysense.geometry import Camera, Pose
 from skysense.sim.grounds import make_ground
-from skysense.sim.parallel import Progress, move_into_place, parallel_map, staging_dir
+from skysense.sim.parallel import Progress, parallel_map
 from skysense.sim.render import RenderResult, render
 from skysense.sim.sampling import View, WorldConfig, random_view_pose
 from skysense.sim.sensor import apply_sensor, sample_sensor
@@ -226,8 +226,7 @@ def render_dataset(
     train_sel = parse_styles(styles)
     val_sel = train_sel if val_styles is None else parse_styles(val_styles, "--val-styles")
     out = Path(out)
-    tmp = staging_dir(out, "dataset.yaml")
-    try:
+    with staged_folder(out, "dataset.yaml", "dataset") as tmp:
         splits = split_indices(n, val_frac, seed)
         recipes = plan_recipes(splits, train_sel, val_sel, seed)
         for split in ("train", "val"):
@@ -246,9 +245,5 @@ def render_dataset(
         )
         write_dataset_yaml(tmp, list(CLASS_NAMES), channels=channels)
         (tmp / "styles.csv").write_text(styles_csv_text([r for _, r in results]), "utf-8")
-        move_into_place(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     n_val = splits.count("val")
     return DatasetSummary(out, n - n_val, n_val, int(sum(c for c, _ in results)))

@@ -4,14 +4,10 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import shutil
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
-
-from skysense.core.errors import DataError
 
 #: a progress wrapper: (iterable, total, description) -> iterable
 Progress = Callable[[Iterable[Any], int, str], Iterable[Any]]
@@ -96,39 +92,3 @@ def parallel_map(
     ) as pool:
         it = pool.map(fn, items, chunksize=1)
         yield from (progress(it, len(items), desc) if progress else it)
-
-
-def staging_dir(out: Path, marker: str) -> Path:
-    """A fresh folder next to ``out`` to write into; checks that ``out`` may be replaced.
-
-    ``out`` may be missing, an empty folder, or an earlier output of the same kind (it holds
-    ``marker``, e.g. ``clip.yaml``); anything else is refused so no one's files are lost.
-    """
-    out = Path(out)
-    if out.exists():
-        if not out.is_dir():
-            raise DataError("exists and is not a folder; choose another --out", out)
-        if any(out.iterdir()) and not (out / marker).is_file():
-            raise DataError(
-                f"exists and is not an earlier output (no {marker}); choose another --out", out
-            )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir()
-    return tmp
-
-
-def move_into_place(tmp: Path, out: Path) -> None:
-    """Replace ``out`` by the finished ``tmp`` (the old output is removed only afterwards)."""
-    out = Path(out)
-    old = None
-    if out.exists():
-        old = out.parent / f".{out.name}.old-{os.getpid()}"
-        if old.exists():
-            shutil.rmtree(old)
-        os.replace(out, old)
-    os.replace(tmp, out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)

@@ -23,6 +23,7 @@ from torch.utils.data import DataLoader, DistributedSampler
 
 from skysense.core.config import dump_config, to_plain
 from skysense.core.errors import ConfigError, SkysenseError
+from skysense.core.progress import progress_bar
 from skysense.training import distributed as dd
 from skysense.training.checkpoint import (
     check_same_model,
@@ -277,22 +278,12 @@ def _train_epoch(s: _Session, epoch: int, show_progress: bool) -> tuple[list[flo
     s.dataset.set_epoch(epoch)
     sums = torch.zeros(len(LOSS_NAMES))
     n = seen = 0
-    batches: Any = s.loader
-    if info.main and show_progress:
-        import sys
-
-        from tqdm import tqdm
-
-        batches = tqdm(
-            s.loader,
-            total=s.steps,
-            desc=f"epoch {epoch + 1}/{cfg.epochs}",
-            unit="batch",
-            file=sys.stderr,
-            dynamic_ncols=True,
-            mininterval=0.5,
-        )
-    for i, batch in enumerate(batches):
+    bar = (
+        progress_bar(s.steps, f"epoch {epoch + 1}/{cfg.epochs}", "batch")
+        if info.main and show_progress
+        else None
+    )
+    for i, batch in enumerate(s.loader):
         images = batch["images"].to(info.device).float().div_(255)
         images = images.contiguous(memory_format=torch.channels_last)
         if cfg.jitter > 0:
@@ -320,13 +311,14 @@ def _train_epoch(s: _Session, epoch: int, show_progress: bool) -> tuple[list[flo
         sums += terms.cpu()
         n += 1
         seen += len(images)
-        if hasattr(batches, "set_postfix"):
-            batches.set_postfix(
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(
                 {k: f"{v:.3f}" for k, v in zip(LOSS_NAMES, (sums / n).tolist(), strict=True)},
                 refresh=False,
             )
-    if hasattr(batches, "close"):
-        batches.close()
+    if bar is not None:
+        bar.close()
     return (sums / max(n, 1)).tolist(), seen
 
 
