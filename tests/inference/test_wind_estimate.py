@@ -141,6 +141,27 @@ def test_straight_flight_recovers_the_cross_track_wind(
     assert m.sigma_ms[0] > 100 * m.sigma_ms[2]
 
 
+def test_along_track_hold_keeps_the_given_value_and_reports_it_unobserved() -> None:
+    """The pipeline's setting: in a turn, where the along-track wind would be observable,
+    ``along_track_sigma_ms`` still holds it at the prior's wind (here 1 m/s north; the truth is
+    2), the cross-track part is still measured, and the held direction is reported unobserved
+    so that a filter keeps its own value there. A prior without covariance adds no
+    information: with it the cross-track result is the same as with no prior at all."""
+    wind = (2.0, -4.0, 0.0)
+    tracks, t = scene(wind, turn_deg_s=3.0)
+    held = measure_wind(
+        tracks, K, t, along_track_sigma_ms=0.05, prior=(np.array([1.0, 0.0, 0.0]), None)
+    )
+    free = measure_wind(tracks, K, t, along_track_sigma_ms=0.05)
+    assert held is not None and free is not None
+    v = tracks[0][2][-1] - tracks[0][2][0]
+    v_dir = v / np.linalg.norm(v)
+    assert float(held.wind_ned @ v_dir) == pytest.approx(1.0 * v_dir[0], abs=0.1)
+    assert float(free.wind_ned @ v_dir) == pytest.approx(0.0, abs=0.1)
+    assert held.n_unobserved >= 1 and float(v_dir @ held.cov @ v_dir) > 1e5
+    assert abs(across(held.wind_ned, wind) - across(np.asarray(wind), wind)) < 0.3
+
+
 @pytest.mark.parametrize("wind", [(0.0, 3.0, 0.0), (2.0, -4.0, 0.0)], ids=["cross", "mixed"])
 def test_turning_flight_recovers_the_horizontal_wind(wind: tuple[float, float, float]) -> None:
     tracks, t = scene(wind, dt=1.56, turn_deg_s=3.0)

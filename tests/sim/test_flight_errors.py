@@ -335,3 +335,21 @@ def test_nav_accuracy_round_trips_and_defaults_when_absent(tmp_path: Path):
     path.write_text(yaml.safe_dump(data))
     info = read_clip(tmp_path / "c").info
     assert info.nav_accuracy == NavAccuracy() and "nav_accuracy" not in info.extra
+
+
+def test_a_non_mapping_nav_accuracy_is_one_problem_not_two():
+    from skysense.core.problems import Problems
+    from skysense.formats.clip_yaml import parse_clip_yaml
+
+    data = {
+        "format": "skysense-clip/1",
+        "fps": 10,
+        "camera": {"width": 64, "height": 48, "fx": 50, "fy": 50, "cx": 32, "cy": 24},
+        "origin": {"lat": 47.0, "lon": 11.0, "alt": 1000.0},
+        "nav_accuracy": 3.0,
+    }
+    probs = Problems()
+    parse_clip_yaml(data, Path("clip.yaml"), probs)
+    assert [p.message for p in probs] == [
+        "nav_accuracy must be a mapping {position_m, attitude_deg, time_offset_s}, got 3.0"
+    ]

@@ -88,9 +88,8 @@ def _optional_keys(data: dict, path: Path, probs: Problems) -> None:
     ns = data.get("time_origin_ns", 0)
     if isinstance(ns, bool) or not isinstance(ns, int):
         probs.add(path, f"time_origin_ns must be a whole number of ns, got {ns!r:.40}")
-    for key in ("nav_accuracy", "sim"):
-        if key in data and not isinstance(data[key], dict):
-            probs.add(path, f"{key} must be a mapping, got {data[key]!r:.60}")
+    if "sim" in data and not isinstance(data["sim"], dict):  # nav_accuracy: _nav_accuracy
+        probs.add(path, f"sim must be a mapping, got {data['sim']!r:.60}")
     if "truth_motion" in data:
         name = data["truth_motion"]
         if not isinstance(name, str) or not _inside_clip(name):

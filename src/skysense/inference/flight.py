@@ -87,7 +87,6 @@ class FlightConditions:
         self.correction: tuple[np.ndarray, np.ndarray] | None = None
         self.wind_filter = wind_filter(config.wind)
         self.wind_prior = wind_prior(config.wind)
-        self.time_offset_s = 0.0
         self._prev_row: tuple[Pose, float] | None = None
         self._last_adjust_t = -math.inf
         self._last_wind_t = -math.inf
@@ -175,9 +174,9 @@ class FlightConditions:
                     min_points=cfg.min_points,
                     min_views=cfg.min_views,
                     along_track_sigma_ms=cfg.along_track_sigma_ms,
-                    # the pilot's prior (or calm air) holds the along-track direction; it adds
-                    # no information elsewhere (the filter holds its own)
-                    prior=(self.wind_prior, np.eye(3) * 1e8),
+                    # the pilot's wind (or calm air) is the held along-track value only: the
+                    # filter holds the prior's information
+                    prior=(self.wind_prior, None),
                 )
             if meas is not None and cfg.floor_sigma_m > 0:
                 span = float(np.mean([np.ptp(v[3]) for v in views]))
@@ -240,7 +239,6 @@ class FlightConditions:
             self.adjusted[s] = Pose(R, C)
         self.correction = (res.R_nc[-1] @ ins[-1].R_nc.T, res.C[-1] - ins[-1].C)
         self._last_adjust_t = t
-        self.time_offset_s = res.time_offset_s
         est["adjust_ms"] = res.ms
         ratio = res.cost_final / res.cost_initial if res.cost_initial > 0 else math.nan
         est["adjust_cost_ratio"] = ratio

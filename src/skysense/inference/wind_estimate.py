@@ -244,7 +244,7 @@ def measure_wind(
     huber_px: float = 1.0,
     iterations: int = 3,
     vertical_sigma_ms: float = 0.05,
-    prior: tuple[np.ndarray, np.ndarray] | None = None,
+    prior: tuple[np.ndarray, np.ndarray | None] | None = None,
     min_points: int = 20,
     min_views: int = 3,
     along_track_sigma_ms: float | None = None,
@@ -260,8 +260,10 @@ def measure_wind(
         huber_px: Huber threshold on each observation's reprojection error, px.
         iterations: Gauss–Newton steps after the linear solve (>= 1).
         vertical_sigma_ms: standard deviation of the pseudo-observation ``w_down = 0``, m/s.
-        prior: optional ``(wind (3,), cov (3, 3))``: the start, and information added to the
-            solve (the result includes it: do not feed it to a filter holding the same prior).
+        prior: optional ``(wind (3,), cov (3, 3))``: the start and the value the along-track
+            hold keeps, and information added to the solve (the result includes it: do not
+            feed it to a filter holding the same prior). ``cov`` None adds no information:
+            the wind is then only the start and the held value.
         min_points: fewest points seen in ``min_views`` views for a measurement.
         min_views: fewest views for a point to count.
         along_track_sigma_ms: a pseudo-observation holding the wind along the tracks' mean
@@ -277,7 +279,9 @@ def measure_wind(
     w_ref, prior_info = np.zeros(3), np.zeros((3, 3))
     if prior is not None:
         w_ref = check_shape(np.array(prior[0], np.float64), [3], "prior wind")
-        prior_info = np.linalg.inv(check_shape(np.asarray(prior[1], np.float64), [3, 3], "cov"))
+        if prior[1] is not None:
+            prior_cov = check_shape(np.asarray(prior[1], np.float64), [3, 3], "cov")
+            prior_info = np.linalg.inv(prior_cov)
     fixed = np.diag([0.0, 0.0, 1.0 / vertical_sigma_ms**2]) + prior_info
     if along_track_sigma_ms is not None:
         v_dir = s["velocity"] / max(float(np.linalg.norm(s["velocity"])), 1e-9)
