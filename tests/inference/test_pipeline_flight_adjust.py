@@ -6,38 +6,12 @@ there); test_pipeline_flight_wind.py has the wind estimate and the rest of fligh
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
+from flight_scene import Scene, drive, flight_config, make_pipeline, median_error  # conftest.py
 from scipy.spatial.transform import Rotation
-
-
-def _load_flight_scene() -> ModuleType:
-    """flight_scene.py beside this file, loaded once by path (not importable by name under
-    ``--import-mode=importlib``) and registered in sys.modules, which its dataclass needs."""
-    name = "_skysense_flight_scene"
-    if name not in sys.modules:
-        path = Path(__file__).with_name("flight_scene.py")
-        spec = importlib.util.spec_from_file_location(name, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
-    return sys.modules[name]
-
-
-_fs = _load_flight_scene()
-Scene = _fs.Scene
-flight_config, make_pipeline, drive, median_error = (
-    _fs.flight_config,
-    _fs.make_pipeline,
-    _fs.drive,
-    _fs.median_error,
-)
 
 
 @pytest.fixture(scope="module")

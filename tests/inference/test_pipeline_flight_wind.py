@@ -6,42 +6,25 @@ test_pipeline_flight_adjust.py has the sliding-window adjustment.
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
 import math
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
+from flight_scene import (  # registered by conftest.py
+    DT_S,
+    Scene,
+    drive,
+    flight_config,
+    make_pipeline,
+    median_error,
+    meta_row,
+)
 
 from skysense.core.errors import ConfigError
 from skysense.inference.config import load_pipeline_config
 from skysense.inference.pipeline import ESTIMATE_KEYS
-
-
-def _load_flight_scene() -> ModuleType:
-    """flight_scene.py beside this file, loaded once by path (not importable by name under
-    ``--import-mode=importlib``) and registered in sys.modules, which its dataclass needs."""
-    name = "_skysense_flight_scene"
-    if name not in sys.modules:
-        path = Path(__file__).with_name("flight_scene.py")
-        spec = importlib.util.spec_from_file_location(name, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
-    return sys.modules[name]
-
-
-_fs = _load_flight_scene()
-Scene, DT_S, meta_row = _fs.Scene, _fs.DT_S, _fs.meta_row
-flight_config, make_pipeline, drive, median_error = (
-    _fs.flight_config,
-    _fs.make_pipeline,
-    _fs.drive,
-    _fs.median_error,
-)
 
 
 @pytest.fixture(scope="module")

@@ -19,6 +19,8 @@ from skysense.bags.mapping import Mapping
 from skysense.bags.problems import ProblemLog
 from skysense.bags.roles import RoleSpec, types_for
 from skysense.core.errors import ConfigError
+from skysense.core.problems import Problems
+from skysense.formats.clip_yaml import parse_camera, parse_origin
 from skysense.geometry.camera import Camera
 from skysense.geometry.geodesy import GeoOrigin
 
@@ -183,8 +185,9 @@ def make_plan(
         camera = camera_from_yaml(opts.camera_file)
     else:
         info_topic, src = _pick("camera_info", opts.camera_info_topic, mapping, meta)
-        if info_topic not in topics and not opts.camera_info_topic and _meta_camera(meta):
-            info_topic, camera = None, _meta_camera(meta)  # a skysense export's own camera
+        own = None if info_topic in topics or opts.camera_info_topic else _meta_camera(meta)
+        if own is not None:
+            info_topic, camera = None, own  # a skysense export's own camera
         elif _check_topic("camera_info", info_topic, src, topics, log, [m.CAMERA_INFO]) is None:
             info_topic = None
     mask, src = _pick("mask", opts.mask_topic, mapping, meta)
@@ -266,24 +269,10 @@ def _role_specs(
 
 
 def _meta_camera(meta: dict) -> Camera | None:
-    cam = (meta.get("clip") or {}).get("camera")
-    try:
-        return Camera(
-            int(cam["width"]),
-            int(cam["height"]),
-            float(cam["fx"]),
-            float(cam["fy"]),
-            float(cam["cx"]),
-            float(cam["cy"]),
-            tuple(cam.get("dist", ())) or (0.0,) * 5,
-        )
-    except (TypeError, KeyError, ValueError, ConfigError):
-        return None
+    """The camera a skysense export recorded in the bag's metadata (clip.yaml's rules)."""
+    return parse_camera((meta.get("clip") or {}).get("camera"), Path("metadata"), Problems())
 
 
 def _meta_origin(meta: dict) -> GeoOrigin | None:
-    org = (meta.get("clip") or {}).get("origin")
-    try:
-        return GeoOrigin(float(org["lat"]), float(org["lon"]), float(org["alt"]))
-    except (TypeError, KeyError, ValueError):
-        return None
+    """The origin a skysense export recorded in the bag's metadata (clip.yaml's rules)."""
+    return parse_origin((meta.get("clip") or {}).get("origin"), Path("metadata"), Problems())

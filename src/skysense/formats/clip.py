@@ -76,6 +76,15 @@ def _image_size(path: Path, decode: bool, mask: bool) -> tuple[int, int]:
     return head.width, head.height
 
 
+def _checked_size(path: Path, decode: bool, mask: bool, probs: Problems) -> tuple[int, int] | None:
+    """``_image_size``, with an unreadable file recorded as a problem (None) instead of raised."""
+    try:
+        return _image_size(path, decode, mask=mask)
+    except SkysenseError as exc:
+        probs.add(path, exc.message)
+        return None
+
+
 def _frame_problems(
     root: Path,
     rows: list[dict],
@@ -96,23 +105,16 @@ def _frame_problems(
                 root / "meta.csv", f"frame {frame}: frames/{frame:06d}.png|jpg missing", lineno
             )
             continue
-        try:
-            w, h = _image_size(path, decode, mask=False)
-        except SkysenseError as exc:
-            probs.add(path, exc.message)
+        wh = _checked_size(path, decode, False, probs)
+        if wh is None:
             continue
-        if size is not None and (w, h) != size:
+        w, h = wh
+        if size is not None and wh != size:
             probs.add(path, f"frame is {w}x{h} but the camera is {size[0]}x{size[1]}")
         mpath = find_image(root / "masks", frame)
-        if mpath is None:
-            continue
-        try:
-            mw, mh = _image_size(mpath, decode, mask=True)
-        except SkysenseError as exc:
-            probs.add(mpath, exc.message)
-            continue
-        if (mw, mh) != (w, h):
-            probs.add(mpath, f"mask is {mw}x{mh} but its frame is {w}x{h}")
+        mwh = None if mpath is None else _checked_size(mpath, decode, True, probs)
+        if mwh is not None and mwh != wh:
+            probs.add(mpath, f"mask is {mwh[0]}x{mwh[1]} but its frame is {w}x{h}")
 
 
 def inspect_clip(path: str | Path, decode: bool = False) -> tuple[Clip | None, Problems]:

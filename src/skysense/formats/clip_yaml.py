@@ -32,7 +32,8 @@ def _three_numbers(v: object) -> bool:
     return isinstance(v, list) and len(v) == 3 and all(is_number(x) for x in v)
 
 
-def _camera(cam: object, path: Path, probs: Problems) -> Camera | None:
+def parse_camera(cam: object, path: Path, probs: Problems) -> Camera | None:
+    """clip.yaml's ``camera`` mapping as a Camera; None, with the problems added, if invalid."""
     if not isinstance(cam, dict):
         probs.add(path, "camera intrinsics missing (camera: {width, height, fx, fy, cx, cy, dist})")
         return None
@@ -67,7 +68,8 @@ def _camera(cam: object, path: Path, probs: Problems) -> Camera | None:
         return None
 
 
-def _origin(org: object, path: Path, probs: Problems) -> GeoOrigin | None:
+def parse_origin(org: object, path: Path, probs: Problems) -> GeoOrigin | None:
+    """clip.yaml's ``origin`` mapping; None, with the problems added, if invalid or out of range."""
     if not isinstance(org, dict) or not all(is_number(org.get(k)) for k in ("lat", "lon", "alt")):
         probs.add(path, f"origin must be a mapping with numeric lat, lon, alt, got {org!r:.80}")
         return None
@@ -161,8 +163,8 @@ def parse_clip_yaml(data: object, path: Path, probs: Problems | None = None) -> 
         fps = data.get("fps")
         if not is_number(fps) or fps <= 0:
             own.add(path, f"fps must be a positive number, got {fps!r:.40}")
-        camera = _camera(data.get("camera"), path, own)
-        origin = _origin(data.get("origin"), path, own)
+        camera = parse_camera(data.get("camera"), path, own)
+        origin = parse_origin(data.get("origin"), path, own)
         lever = data.get("lever_arm_body", [0.0, 0.0, 0.0])
         if not _three_numbers(lever):
             own.add(path, f"lever_arm_body must be three numbers, got {lever!r:.60}")
