@@ -72,6 +72,7 @@ FLIGHT_PARTS = {
     "wind_estimate": ("wind.estimate.enabled", True, False),
     "adjustment": ("adjustment.enabled", True, False),
     "time_offset": ("adjustment.estimate_time_offset", True, False),
+    "range_median": ("triangulation.range_median_px", 40.0, 0.0),
 }
 
 

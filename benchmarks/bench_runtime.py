@@ -166,7 +166,8 @@ def main() -> None:
             q = quantize_int8(models["skysense"], tmp / "skysense-int8.onnx",
                               dataset_images(args.int8, "train", 64),
                               check_images=dataset_images(args.int8, "val", 64))
-            print(f"int8: cloud masks match float to pixel IoU {q.mask_iou:.3f}", file=sys.stderr)
+            print(f"int8 ({q.scope}): cloud masks match float to pixel IoU {q.mask_iou:.3f}"
+                  + "".join(f"; {s} {v:.3f}" for s, v in q.tried[:-1]), file=sys.stderr)
             models["skysense int8"] = q.path
         models["yolov8n-seg"] = export_ultralytics(tmp, tmp / "yolov8n-seg.onnx")
         rounds: dict[str, list[dict]] = {k: [] for k in models}

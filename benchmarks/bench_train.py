@@ -96,10 +96,14 @@ def _curve(
         i = done[-1]
         if rows and rows[-1]["epoch"] == i + 1:
             continue
-        res = _score(run / "epochs" / f"epoch{i + 1:03d}.pt", data, names, args.n_val, args.max_det)
-        rows.append({"mark_min": mark, "minutes": ends[i], "epoch": i + 1, **res})
-        print(f"curve: {ends[i]:.1f} min (epoch {i + 1}) mask mAP50 {res['mAP50']:.3f}",
-              file=sys.stderr)
+        weights = run / "epochs" / f"epoch{i + 1:03d}.pt"
+        res = _score(weights, data, names, args.n_val, args.max_det)
+        # the other val sets too: the in-distribution and held-out curves come from the same run
+        other = {o: _score(weights, o, names, args.n_val, args.max_det)
+                 for o in filter(None, args.val_data.split(","))}
+        rows.append({"mark_min": mark, "minutes": ends[i], "epoch": i + 1, **res, "other": other})
+        print(f"curve: {ends[i]:.1f} min (epoch {i + 1}) mask mAP50 {res['mAP50']:.3f}"
+              + "".join(f", {o} {r['mAP50']:.3f}" for o, r in other.items()), file=sys.stderr)
     return rows
 
 
@@ -118,11 +122,15 @@ def _extra_lines(extra: dict) -> list[str]:
 def _curve_lines(curve: list[dict]) -> list[str]:
     if not curve:
         return []
-    lines = ["", "| CPU minutes | epoch | mask mAP50 | mask mAP50-95 | pixel IoU |",
-             "|---|---|---|---|---|"]
+    others = list(curve[0].get("other", {}))
+    lines = ["", "| CPU minutes | epoch | mask mAP50 | mask mAP50-95 | pixel IoU |"
+             + "".join(f" {o} mAP50 | {o} pixel IoU |" for o in others),
+             "|---|---|---|---|---|" + "---|---|" * len(others)]
     for r in curve:
         lines.append(f"| {r['minutes']:.1f} | {r['epoch']} | {r['mAP50']:.3f} | "
-                     f"{r['mAP50_95']:.3f} | {r['pixel_iou']:.3f} |")
+                     f"{r['mAP50_95']:.3f} | {r['pixel_iou']:.3f} |"
+                     + "".join(f" {o['mAP50']:.3f} | {o['pixel_iou']:.3f} |"
+                               for o in r.get("other", {}).values()))
     return [*lines, ""]
 
 

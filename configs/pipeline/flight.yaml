@@ -45,6 +45,15 @@ triangulation:
   # ON: points whose rays meet flatter than this are held back (focus of expansion). Off at
   # 50 m: inside > 11 km 89 % (vs 100 %); at 200 m no change.
   min_angle_deg: 0.3
+  # ON: each point takes the median range of its image neighbours within 40 px whose range is
+  # within 15 % of its own (inference/range_smoothing.py); an evolving cloud surface slides
+  # under each feature and biases its range by slide / airspeed. True masks, worst 1 km bin
+  # below 10 km, off -> on: flight-like 70 kt 200 m 65.1 -> 78.0 %, 50 m 64.5 -> 63.5 %
+  # (bins 6-7 km +2 to +8); 250 kt 50 m bins 6-8 km 95.6-97.4 -> 98.3-99.1 %, 200 m 96.5 ->
+  # 96.6 % (five bins at 100 %); clean 250 kt 200 m 95.6 -> 100 %, 50 m 99.3 -> 99.9 %.
+  range_median_px: 40.0
+  range_median_min_points: 5
+  range_median_gate: 0.15
 plausibility:
   max_reprojection_px: 10.0
   max_range_m: 20000.0

@@ -12,7 +12,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-HELPERS = ("flight_scene",)
+HELPERS = ("flight_scene", "synthetic_clip")
 
 for _name in HELPERS:
     if _name not in sys.modules:

@@ -10,12 +10,12 @@ the flickering wrapper withholds it (an empty mask) in sample frames 2, 5, 8, â€
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from synthetic_clip import make_clip
 
 from skysense.formats import read_clip
 from skysense.inference.config import load_pipeline_config
@@ -24,14 +24,6 @@ from skysense.inference.runner import run_clip
 
 WITHHOLD_EVERY = 3
 
-
-def _synthetic_module():
-    """test_pipeline_synthetic.py's clip maker (test modules are not importable by name here)."""
-    path = Path(__file__).with_name("test_pipeline_synthetic.py")
-    spec = importlib.util.spec_from_file_location("_skysense_synthetic_clip_flicker", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _key(image: np.ndarray) -> bytes:
@@ -73,7 +65,7 @@ class Withholding:
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[dict]]:
     """iterations of default.yaml with the hold on and off, clean and withheld."""
     root = tmp_path_factory.mktemp("flicker")
-    clip_dir = _synthetic_module().make_clip(root / "clip", frames=31, speed_ms=201.0, fps=1.0)
+    clip_dir = make_clip(root / "clip", frames=31, speed_ms=201.0, fps=1.0)
     clip, truth = read_clip(clip_dir), TruthSegmenter(clip_dir)
     out = {}
     for name, hold, seg in (

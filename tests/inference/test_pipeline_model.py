@@ -14,22 +14,14 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("onnx")
 
+from synthetic_clip import make_clip  # noqa: E402
+
 from skysense.cli import main  # noqa: E402
 from skysense.formats.run import read_iterations_csv  # noqa: E402
 from skysense.inference import Segmenter  # noqa: E402
 
 IMGSZ = 64
 
-
-def _synthetic_module():
-    """test_pipeline_synthetic.py's clip maker (test modules are not importable by name here)."""
-    import importlib.util
-
-    path = Path(__file__).with_name("test_pipeline_synthetic.py")
-    spec = importlib.util.spec_from_file_location("_skysense_synthetic_clip", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +54,6 @@ def onnx_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_run_with_an_onnx_model_uses_its_masks(onnx_model: Path, tmp_path: Path) -> None:
-    make_clip = _synthetic_module().make_clip
 
     clip = make_clip(tmp_path / "c", frames=8, size=(320, 240))
     out = tmp_path / "run"

@@ -7,12 +7,12 @@ segmented pixels of its sample frames say exactly whether the threshold let it t
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from synthetic_clip import make_clip
 
 from skysense.cli import main
 from skysense.core.paths import SHIPPED_MODEL
@@ -25,11 +25,7 @@ from skysense.export.fixed_model import write_fixed_output_model
 
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = Path(__file__).with_name("test_pipeline_synthetic.py")
-    spec = importlib.util.spec_from_file_location("_skysense_synthetic_clip_conf", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.make_clip(tmp_path_factory.mktemp("clip") / "c", frames=4, size=(320, 240))
+    return make_clip(tmp_path_factory.mktemp("clip") / "c", frames=4, size=(320, 240))
 
 
 @pytest.fixture(scope="module")

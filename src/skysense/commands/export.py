@@ -31,8 +31,9 @@ import click
                    "validation confidence of maximum mask F1).")
 @click.option("--int8", "int8_data", type=click.Path(), default=None,
               help="Also quantise to int8 (onnxruntime QDQ, convolutions only), calibrated on "
-                   "this dataset's train images and checked on its val images; --out is then "
-                   "the int8 file.")
+                   "this dataset's train images and checked on its val images (the first "
+                   "of: every convolution, all but the head's, the encoder's only, whose masks "
+                   "match float to pixel IoU 0.9); --out is then the int8 file.")
 @click.option("--int8-images", type=click.IntRange(min=4), default=64, show_default=True,
               help="Calibration (and check) images for --int8.")
 def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: bool,
@@ -89,8 +90,9 @@ def _int8(float_path: Path, out: Path, data: str, n: int) -> None:
                           check_images=dataset_images(data, "val", n))
     finally:
         float_path.unlink(missing_ok=True)
-    click.echo(f"wrote {q.path} (int8, {q.bytes / 1e6:.1f} MB, calibrated on {q.calib_images} "
-               f"images): cloud masks match the float model's to pixel IoU {q.mask_iou:.3f}")
+    click.echo(f"wrote {q.path} (int8 {q.scope}, {q.bytes / 1e6:.1f} MB, calibrated on "
+               f"{q.calib_images} images): cloud masks match the float model's to pixel IoU "
+               f"{q.mask_iou:.3f}")
 
 
 def _conf_line(conf: float | None, source: str, weights: str) -> str:

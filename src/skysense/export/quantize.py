@@ -7,7 +7,11 @@ the file keeps Ultralytics' two outputs and the metadata, and any YOLOv8-seg run
 On the 2-core AMX Xeon this halves the time per 640x640 inference of the lite0 model.
 
 Accuracy is checked, not assumed: ``quantize_int8`` refuses the file unless the int8 cloud
-masks overlap the float model's on the calibration images (pixel IoU, ``min_iou``).
+masks overlap the float model's on the check images (pixel IoU, ``min_iou``). The head (the
+mask prototypes and coefficients) is where int8 rounding shows first, so it tries a ladder of
+scopes, fastest first (``SCOPES``: every convolution, all but the head's, the encoder's only)
+and keeps the first that passes; a graph without skysense's module names (an Ultralytics
+export) has only the first rung.
 """
 
 from __future__ import annotations
@@ -35,6 +39,13 @@ from skysense.formats.segmentation import Segmentation
 
 _DEFAULT_IMGSZ = 640
 
+#: (name, node-name prefixes kept in float32), tried in order: each rung keeps more in float
+SCOPES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("all convolutions", ()),
+    ("all but the head", ("/head/",)),
+    ("encoder only", ("/head/", "/neck/")),
+)
+
 
 @dataclass(frozen=True)
 class QuantizeResult:
@@ -44,6 +55,9 @@ class QuantizeResult:
     calib_images: int
     mask_iou: float
     bytes: int
+    scope: str = SCOPES[0][0]
+    #: pixel IoU of every rung tried, in order (the last one is the one written)
+    tried: tuple[tuple[str, float], ...] = ()
 
 
 class _Reader:
@@ -135,6 +149,8 @@ def quantize_int8(
 ) -> QuantizeResult:
     """Write an int8 copy of a float skysense/Ultralytics export, calibrated on ``images``.
 
+    The first rung of ``SCOPES`` whose masks pass ``min_iou`` is written.
+
     Args:
         model: the float ``.onnx`` (its metadata is copied, plus ``quantization: int8-qdq``).
         out: the file to write (replaced only when the check passes).
@@ -144,10 +160,10 @@ def quantize_int8(
         min_iou: the pooled pixel IoU of int8 against float cloud masks on ``check_images``.
 
     Raises:
-        ModelFormatError: too few images, or the int8 masks stray from the float ones.
+        ModelFormatError: too few images, or the int8 masks of every rung stray from the
+            float ones.
     """
     import onnx
-    from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
     src, out = Path(model), Path(out)
@@ -159,32 +175,52 @@ def quantize_int8(
     check = images if check_images is None else check_images
     float_masks = [ref(img).cloud_mask for img in check]
     out.parent.mkdir(parents=True, exist_ok=True)
+    float_proto = onnx.load(str(src), load_external_data=False)
+    meta = {p.key: p.value for p in float_proto.metadata_props} | {"quantization": "int8-qdq"}
+    tried: list[tuple[str, float]] = []
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=".quant-") as tmp:
-        pre, q = Path(tmp) / "pre.onnx", Path(tmp) / "q.onnx"
+        pre = Path(tmp) / "pre.onnx"
         # symbolic shape inference cannot follow the head's decode; ONNX's own inference can
         quant_pre_process(str(src), str(pre), skip_symbolic_shape=True)
-        quantize_static(
-            str(pre), str(q), _Reader(tensors, INPUT_NAME),
-            quant_format=QuantFormat.QDQ, op_types_to_quantize=["Conv"], per_channel=True,
-            activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-            calibrate_method=CalibrationMethod.MinMax,
-        )
-        proto = onnx.load(str(q))
-        float_proto = onnx.load(str(src), load_external_data=False)
-        meta = {p.key: p.value for p in float_proto.metadata_props}
-        meta["quantization"] = "int8-qdq"
-        del proto.metadata_props[:]
-        for k, v in meta.items():
-            proto.metadata_props.add(key=k, value=v)
-        onnx.save(proto, str(q))
-        int8 = _Judge(q, conf=ref.conf)
-        iou = _pooled_iou(float_masks, [int8(img).cloud_mask for img in check])
-        if iou < min_iou:
-            raise ModelFormatError(
-                f"int8 cloud masks overlap the float ones by pixel IoU {iou:.3f} < {min_iou}", src
-            )
-        write_bytes_atomic(out, q.read_bytes())
-    return QuantizeResult(out, len(images), iou, out.stat().st_size)
+        convs = [n.name for n in onnx.load(str(pre)).graph.node if n.op_type == "Conv"]
+        seen: set[frozenset[str]] = set()
+        for i, (scope, keep) in enumerate(SCOPES):
+            excluded = frozenset(n for n in convs if n.startswith(keep)) if keep else frozenset()
+            if excluded in seen or len(excluded) == len(convs):
+                continue  # no new rung in this graph (no such module names)
+            seen.add(excluded)
+            q = Path(tmp) / f"q{i}.onnx"
+            _quantize(pre, q, tensors, sorted(excluded), meta)
+            mask_iou = _pooled_iou(float_masks,
+                                   [_Judge(q, conf=ref.conf)(img).cloud_mask for img in check])
+            tried.append((scope, mask_iou))
+            if mask_iou >= min_iou:
+                write_bytes_atomic(out, q.read_bytes())
+                return QuantizeResult(out, len(images), mask_iou, out.stat().st_size, scope,
+                                      tuple(tried))
+    runs = ", ".join(f"{name} {v:.3f}" for name, v in tried)
+    raise ModelFormatError(
+        f"int8 cloud masks overlap the float ones by pixel IoU < {min_iou} ({runs})", src
+    )
+
+
+def _quantize(pre: Path, q: Path, tensors: list[np.ndarray], excluded: list[str],
+              meta: dict[str, str]) -> None:
+    """One QDQ quantisation of ``pre`` into ``q``, ``excluded`` convolutions left in float."""
+    import onnx
+    from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
+
+    quantize_static(
+        str(pre), str(q), _Reader(tensors, INPUT_NAME),
+        quant_format=QuantFormat.QDQ, op_types_to_quantize=["Conv"], per_channel=True,
+        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+        calibrate_method=CalibrationMethod.MinMax, nodes_to_exclude=excluded,
+    )
+    proto = onnx.load(str(q))
+    del proto.metadata_props[:]
+    for k, v in meta.items():
+        proto.metadata_props.add(key=k, value=v)
+    onnx.save(proto, str(q))
 
 
 def dataset_images(data: str | os.PathLike, split: str, n: int) -> list[np.ndarray]:

@@ -119,6 +119,22 @@ class TriangulationConfig:
     #: > 0 holds back points whose rays meet at a smaller angle (clouds near the focus of
     #: expansion triangulate badly, paper section 4.2).
     min_angle_deg: float = 0.0
+    #: > 0: each point takes the median range of its image neighbours within this radius
+    #: (``inference/range_smoothing.py``: an evolving cloud surface biases each track's range
+    #: by its own slide); 0 keeps every point where its track put it (the paper).
+    range_median_px: float = 0.0
+    range_median_min_points: int = 5
+    range_median_gate: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.range_median_px < 0 or self.range_median_min_points < 1 or not (
+            0 < self.range_median_gate <= 1
+        ):
+            raise ConfigError(
+                "triangulation.range_median_px must be >= 0, range_median_min_points >= 1 and "
+                f"range_median_gate in (0, 1]; got {self.range_median_px}, "
+                f"{self.range_median_min_points} and {self.range_median_gate}"
+            )
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ from skysense.inference.flight import FlightConditions
 from skysense.inference.grid import OccupancyGrid, grid2d_states
 from skysense.inference.mask_memory import MaskMemory
 from skysense.inference.plausibility import check_points
+from skysense.inference.range_smoothing import median_range
 from skysense.inference.result import Segmentation
 from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks, stack_last
 from skysense.inference.triangulation import (
@@ -282,7 +283,7 @@ class Pipeline:
         """Stages 5–7: triangulate every track, test plausibility, cluster; returns NED points."""
         cfg = self.config
         ref = None if cfg.triangulation.absolute_poses else self._reference
-        out_pts, out_src = [], []
+        out_pts, out_src, out_px, out_ctr = [], [], [], []
         keeps: dict[int, np.ndarray] = {}
         for ti, tr in enumerate(self.tracks):
             if tr.n_views < 2 or tr.n_features == 0:
@@ -310,8 +311,15 @@ class Pipeline:
             idx = np.flatnonzero(emit)
             out_pts.append(X_ned[idx])
             out_src.append(np.stack([np.full(len(idx), ti), idx], axis=1))
+            out_px.append(und[-1][idx])
+            out_ctr.append(np.broadcast_to(poses[-1].C, (len(idx), 3)))
         pts = np.concatenate(out_pts) if out_pts else np.zeros((0, 3))
         src = np.concatenate(out_src) if out_src else np.zeros((0, 2), np.int64)
+        tri = cfg.triangulation
+        if tri.range_median_px > 0 and len(pts):
+            pts = median_range(pts, np.concatenate(out_ctr), np.concatenate(out_px),
+                               tri.range_median_px, tri.range_median_min_points,
+                               tri.range_median_gate)
         if cfg.cluster.enabled and len(pts):
             ck = cluster_filter(pts, cfg.cluster.eps_m, cfg.cluster.min_samples)
             c["lost_cluster"] += int((~ck).sum())
