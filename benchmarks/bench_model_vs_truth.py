@@ -42,29 +42,51 @@ def compare(truth: Path, model: Path, max_km: float) -> dict:
             "first_inside_truth_m": ft, "first_inside_model_m": fm, "first_gap_m": gap}
 
 
+def pairs(out: Path) -> list[tuple[str, tuple[str, str, str], Path, Path]]:
+    """(name, (config, kt, baseline m), truth run, model run) of every clean model run.
+
+    Reads the campaign layout (``OUT/campaign/runs/CLIP__CONFIG__BASELINE__MODEL__sN``, clean
+    clips only: ``clip<kt>_fps<f>``) or the older sequential one (``OUT/runs/CONFIG_<kt>kt_
+    <b>m_model``).
+    """
+    found = []
+    camp = out / "campaign" / "runs"
+    if camp.is_dir():
+        for model in sorted(camp.iterdir()):
+            clip, config, base, masks, seed = model.name.split("__")
+            truth = model.with_name("__".join((clip, config, base, "truth", seed)))
+            kind = clip.split("_")
+            if masks == "truth" or not truth.is_dir() or len(kind) != 2:
+                continue  # the noisy and flight-like clips are issue 12's
+            found.append((model.name, (config, kind[0].removeprefix("clip"),
+                                       base.removesuffix("m")), truth, model))
+        return found
+    for model in sorted((out / "runs").glob("*_model")):
+        truth = model.with_name(model.name[: -len("_model")] + "_truth")
+        if truth.is_dir():
+            label, kt, base = model.name.split("_")[:3]
+            found.append((model.name, (label, kt[:-2], base[:-1]), truth, model))
+    return found
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path)
     ap.add_argument("--max-km", type=float, default=10.0)
     args = ap.parse_args()
-    runs = args.out / "runs"
     lines = [
         "| config | kt | baseline m | worst 1 km bin < 10 km (model / truth cells) | bins "
         "| first inside truth / model km | bars |",
         "|---|---|---|---|---|---|---|",
     ]
     report = {}
-    for model in sorted(runs.glob("*_model")):
-        truth = model.with_name(model.name[: -len("_model")] + "_truth")
-        if not truth.is_dir():
-            continue
+    for name, (label, kt, base), truth, model in pairs(args.out):
         c = compare(truth, model, args.max_km)
-        report[model.name] = c
-        label, kt, base = model.name.split("_")[:3]
+        report[name] = c
         ok = c["min_ratio"] >= 0.9 and c["first_gap_m"] <= 500
         bins = " ".join(f"{k}:{v:.0%}" for k, v in c["ratios"].items())
         lines.append(
-            f"| {label} | {kt[:-2]} | {base[:-1]} | {c['min_ratio']:.0%} | {bins} | "
+            f"| {label} | {kt} | {base} | {c['min_ratio']:.0%} | {bins} | "
             f"{c['first_inside_truth_m'] / 1000:.1f} / {c['first_inside_model_m'] / 1000:.1f} "
             f"| {'met' if ok else 'NOT met'} |"
         )

@@ -376,7 +376,7 @@ def main(argv: list[str] | None = None) -> int:
         help="also run the segmenter on the noisy clips (default: truth masks only there)",
     )
     args = ap.parse_args(argv)
-    out = args.out
+    out = args.out.resolve()  # the campaign file names its clips; they resolve beside it
     out.mkdir(parents=True, exist_ok=True)
     speeds = (250.0,) if args.quick else (70.0, 250.0)
     if args.speeds:

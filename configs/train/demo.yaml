@@ -1,13 +1,13 @@
 # The shipped model's recipe (src/skysense/assets/skysense-cloud.onnx): the lite0 model
-# (EfficientNet-Lite0 from ImageNet, configs/model/lite0.yaml) with cpu_small's settings, the 3
-# epochs benchmarks/bench_train.py planned for 40 minutes on this project's 2-core machine, on
+# (EfficientNet-Lite0 from ImageNet, configs/model/lite0.yaml) with cpu_small's settings, the 7
+# epochs benchmarks/bench_train.py planned for 60 minutes on this project's 2-core machine, on
 # 2,000 images: the original look (`sim dataset --n 1300 --size 640x480 --seed 1`, 1,000 train)
 # and every style but 'towering' (benchmarks/bench_styles.py renders both); 'towering' is held
 # out to test it. 100 styled val images scored per epoch calibrate its operating conf.
 # Reproduce: see the README ("The shipped model").
 model: lite0
 out: runs/demo
-epochs: 3
+epochs: 7
 max_images: 2000
 max_val_images: 100
 batch: 16

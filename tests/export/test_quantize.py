@@ -66,9 +66,9 @@ def test_int8_refuses_masks_that_stray_and_keeps_the_old_file(trained, tmp_path)
     out.write_bytes(b"earlier file")
     images = dataset_images(data, "train", 4)
     # every rung is tried, and the line says how far each one got
-    with pytest.raises(ModelFormatError,
-                       match=r"pixel IoU < 1.01 \(all convolutions [01]\.\d+, all but the head "
-                             r"[01]\.\d+, encoder only [01]\.\d+\)"):
+    with pytest.raises(ModelFormatError, match=(
+            r"pixel IoU < 1.01 \(all convolutions [01]\.\d+, all but the input block "
+            r"[01]\.\d+, all but the input block and the head [01]\.\d+\)")):
         quantize_int8(float_path, out, images, min_iou=1.01)
     assert out.read_bytes() == b"earlier file"
     assert [p.name for p in tmp_path.iterdir()] == ["int8.onnx"]
@@ -77,20 +77,29 @@ def test_int8_refuses_masks_that_stray_and_keeps_the_old_file(trained, tmp_path)
 
 
 def test_int8_keeps_the_first_scope_that_passes(trained, tmp_path, monkeypatch) -> None:
-    """Every rung of the ladder is tried in order; the head stays float on the second."""
+    """The ladder is tried in order; its second rung keeps the input block in float."""
     from skysense.export import quantize
 
     _, _, float_path = trained
     scores = iter([0.5, 0.95, 0.99])  # the first rung strays, the second passes
     monkeypatch.setattr(quantize, "_pooled_iou", lambda a, b: next(scores))
     res = quantize_int8(float_path, tmp_path / "q.onnx", dataset_images(trained[0], "train", 4))
-    assert res.scope == "all but the head" and res.mask_iou == 0.95
-    assert res.tried == (("all convolutions", 0.5), ("all but the head", 0.95))
+    assert res.scope == "all but the input block" and res.mask_iou == 0.95
+    assert res.tried == (("all convolutions", 0.5), ("all but the input block", 0.95))
     graph = onnx.load(str(res.path)).graph
     dequant = {o for n in graph.node if n.op_type == "DequantizeLinear" for o in n.output}
     convs = [n for n in graph.node if n.op_type == "Conv"]
     # an int8 convolution takes its weights through DequantizeLinear; a float one directly
-    fed = {n.name: n.input[1] in dequant for n in convs}
-    assert any(fed[n] for n in fed if n.startswith("/encoder/"))  # the encoder is int8
-    assert any(fed[n] for n in fed if n.startswith("/neck/"))
-    assert not any(fed[n] for n in fed if n.startswith("/head/"))  # the head is not
+    int8 = [n.input[1] in dequant for n in convs]
+    assert not any(int8[: quantize.INPUT_CONVS])  # the stem and the first block stay float
+    assert all(int8[quantize.INPUT_CONVS :])  # every other convolution is int8
+    assert any(n.name.startswith("/head/") for n in convs[quantize.INPUT_CONVS :])
+
+
+def test_the_third_rung_keeps_the_head_in_float_too() -> None:
+    from skysense.export.quantize import INPUT_CONVS, SCOPES, _excluded
+
+    convs = [f"/encoder/c{i}/Conv" for i in range(5)] + ["/neck/a/Conv", "/head/b/Conv"]
+    assert _excluded(SCOPES[0], convs) == frozenset()
+    assert _excluded(SCOPES[1], convs) == frozenset(convs[:INPUT_CONVS])
+    assert _excluded(SCOPES[2], convs) == frozenset([*convs[:INPUT_CONVS], "/head/b/Conv"])

@@ -32,8 +32,9 @@ import click
 @click.option("--int8", "int8_data", type=click.Path(), default=None,
               help="Also quantise to int8 (onnxruntime QDQ, convolutions only), calibrated on "
                    "this dataset's train images and checked on its val images (the first "
-                   "of: every convolution, all but the head's, the encoder's only, whose masks "
-                   "match float to pixel IoU 0.9); --out is then the int8 file.")
+                   "of: every convolution, all but the input block's, all but the input "
+                   "block's and the head's, whose masks match float to pixel IoU 0.9); --out "
+                   "is then the int8 file.")
 @click.option("--int8-images", type=click.IntRange(min=4), default=64, show_default=True,
               help="Calibration (and check) images for --int8.")
 def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: bool,

@@ -7,11 +7,11 @@ the file keeps Ultralytics' two outputs and the metadata, and any YOLOv8-seg run
 On the 2-core AMX Xeon this halves the time per 640x640 inference of the lite0 model.
 
 Accuracy is checked, not assumed: ``quantize_int8`` refuses the file unless the int8 cloud
-masks overlap the float model's on the check images (pixel IoU, ``min_iou``). The head (the
-mask prototypes and coefficients) is where int8 rounding shows first, so it tries a ladder of
-scopes, fastest first (``SCOPES``: every convolution, all but the head's, the encoder's only)
-and keeps the first that passes; a graph without skysense's module names (an Ultralytics
-export) has only the first rung.
+masks overlap the float model's on the check images (pixel IoU, ``min_iou``). Some layers
+lose more to int8 rounding than others, so it tries a ladder of scopes, fastest first
+(``SCOPES``: every convolution; all but the input block's, the stem and first block that see
+the image itself; those and the head's too) and keeps the first that passes; a graph without
+skysense's module names (an Ultralytics export) has no third rung.
 """
 
 from __future__ import annotations
@@ -39,12 +39,12 @@ from skysense.formats.segmentation import Segmentation
 
 _DEFAULT_IMGSZ = 640
 
-#: (name, node-name prefixes kept in float32), tried in order: each rung keeps more in float
-SCOPES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("all convolutions", ()),
-    ("all but the head", ("/head/",)),
-    ("encoder only", ("/head/", "/neck/")),
-)
+#: convolutions next to the input kept in float32 by the later rungs: the stem and the first
+#: block see the image itself, and on the lite0 model their int8 rounding alone cost the masks
+#: 0.12 of pixel IoU (0.85 -> 0.97 kept float)
+INPUT_CONVS = 3
+#: the ladder, tried in order; each rung keeps more in float32 (``_excluded``)
+SCOPES = ("all convolutions", "all but the input block", "all but the input block and the head")
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ class QuantizeResult:
     calib_images: int
     mask_iou: float
     bytes: int
-    scope: str = SCOPES[0][0]
+    scope: str = SCOPES[0]
     #: pixel IoU of every rung tried, in order (the last one is the one written)
     tried: tuple[tuple[str, float], ...] = ()
 
@@ -184,10 +184,10 @@ def quantize_int8(
         quant_pre_process(str(src), str(pre), skip_symbolic_shape=True)
         convs = [n.name for n in onnx.load(str(pre)).graph.node if n.op_type == "Conv"]
         seen: set[frozenset[str]] = set()
-        for i, (scope, keep) in enumerate(SCOPES):
-            excluded = frozenset(n for n in convs if n.startswith(keep)) if keep else frozenset()
+        for i, scope in enumerate(SCOPES):
+            excluded = _excluded(scope, convs)
             if excluded in seen or len(excluded) == len(convs):
-                continue  # no new rung in this graph (no such module names)
+                continue  # no new rung in this graph (no head by skysense's name)
             seen.add(excluded)
             q = Path(tmp) / f"q{i}.onnx"
             _quantize(pre, q, tensors, sorted(excluded), meta)
@@ -202,6 +202,16 @@ def quantize_int8(
     raise ModelFormatError(
         f"int8 cloud masks overlap the float ones by pixel IoU < {min_iou} ({runs})", src
     )
+
+
+def _excluded(scope: str, convs: list[str]) -> frozenset[str]:
+    """The convolutions (graph order, input first) a rung of ``SCOPES`` keeps in float32."""
+    keep: set[str] = set()
+    if scope != SCOPES[0]:
+        keep |= set(convs[:INPUT_CONVS])
+    if scope == SCOPES[2]:
+        keep |= {n for n in convs if n.startswith("/head/")}  # skysense's module name
+    return frozenset(keep)
 
 
 def _quantize(pre: Path, q: Path, tensors: list[np.ndarray], excluded: list[str],
