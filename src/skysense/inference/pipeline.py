@@ -280,7 +280,8 @@ class Pipeline:
         return und
 
     def _triangulate(self, pose: Pose, t: float, c: dict[str, int]) -> np.ndarray:
-        """Stages 5–7: triangulate every track, test plausibility, cluster; returns NED points."""
+        """Stages 5–7: triangulate every track, test plausibility, smooth the ranges (when
+        ``triangulation.range_median_px`` > 0), cluster; returns NED points."""
         cfg = self.config
         ref = None if cfg.triangulation.absolute_poses else self._reference
         out_pts, out_src, out_px, out_ctr = [], [], [], []
