@@ -98,8 +98,13 @@ class FiltersConfig:
     mask_hold_frames: int = 0
     #: the share of a previous cloud region's area that must be missing to carry it.
     mask_hold_min_loss: float = 0.3
+    #: > 0 grows every cloud mask by this many pixels before features are found and filtered
+    #: (a segmenter's mask that misses the rim, where the corners are).
+    mask_dilate_px: int = 0
 
     def __post_init__(self) -> None:
+        if self.mask_dilate_px < 0:
+            raise ConfigError(f"filters.mask_dilate_px must be >= 0, got {self.mask_dilate_px}")
         hold, loss = self.mask_hold_frames, self.mask_hold_min_loss
         if not 0 <= hold <= 254 or not 0 < loss <= 1:  # ages are uint8, 255 is "no cloud"
             raise ConfigError(

@@ -109,3 +109,22 @@ def cluster_filter(
     )
     labels = DBSCAN(eps=eps_m, min_samples=min_samples).fit_predict(cells * q, sample_weight=counts)
     return labels[inverse.reshape(-1)] >= 0
+
+
+def grow_mask(mask: np.ndarray, px: int) -> np.ndarray:
+    """A cloud mask grown by ``px`` pixels (a square structuring element, OpenCV's dilate).
+
+    Not a keep-mask like the filters above: the mask they are applied against.
+
+    Args:
+        mask: HxW bool cloud mask.
+        px: pixels to grow by; 0 returns a copy.
+
+    Returns:
+        HxW bool mask.
+    """
+    m = np.asarray(mask, bool)
+    if px <= 0:
+        return m.copy()
+    k = np.ones((2 * px + 1, 2 * px + 1), np.uint8)
+    return cv2.dilate(m.astype(np.uint8), k).astype(bool)

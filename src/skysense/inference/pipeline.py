@@ -25,7 +25,12 @@ from skysense.geometry.geodesy import GeoOrigin
 from skysense.geometry.pose import POSE_COLUMNS, Pose
 from skysense.inference.config import PipelineConfig
 from skysense.inference.features import detect_features, to_gray
-from skysense.inference.filters import cluster_filter, contour_filter, homography_filter
+from skysense.inference.filters import (
+    cluster_filter,
+    contour_filter,
+    grow_mask,
+    homography_filter,
+)
 from skysense.inference.flight import FlightConditions
 from skysense.inference.grid import OccupancyGrid, grid2d_states
 from skysense.inference.mask_memory import MaskMemory
@@ -160,6 +165,8 @@ class Pipeline:
         mask = np.asarray(mask, bool)
         if mask.shape != gray.shape:
             raise DataError(f"cloud mask {mask.shape} does not match the frame {gray.shape}")
+        if self.config.filters.mask_dilate_px > 0:
+            mask = grow_mask(mask, self.config.filters.mask_dilate_px)
         up.segment_ms = (time.perf_counter() - t_seg) * 1e3
         up.is_sample, up.sample_index, up.mask = True, self._n_samples, mask
         if self._last_sample_c is not None:
