@@ -64,3 +64,27 @@ def write_tiny_clip(root, n: int = 8, size=(64, 48), speed_ms: float = 50.0, fps
 def tiny_clip():
     """The :func:`write_tiny_clip` factory: ``tiny_clip(root, n=8, size=(64, 48), ...)``."""
     return write_tiny_clip
+
+
+@pytest.fixture(scope="session")
+def approach_clip(tmp_path_factory):
+    """``skysense sim clip --scenario paper-approach`` at 250 kt and 2.5 fps (51 m between
+    frames), rendered once per size and frame count: ``approach_clip("400x300", 16)``.
+
+    The clips are shared by every test that asks for the same one: read them, never change them.
+    """
+    from skysense.cli import main
+
+    made = {}
+
+    def render(size: str, frames: int):
+        if (size, frames) not in made:
+            out = tmp_path_factory.mktemp("approach") / "clip"
+            args = (f"--scenario paper-approach --speed-kt 250 --fps 2.5 --size {size} "
+                    f"--max-frames {frames} --workers 1")
+            assert main(["sim", "clip", *args.split(), "--out", str(out)]) == 0
+            made[(size, frames)] = out
+        return made[(size, frames)]
+
+    return render
+

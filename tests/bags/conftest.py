@@ -173,14 +173,9 @@ def write_clip(
 
 
 @pytest.fixture(scope="session")
-def sim_clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def sim_clip(approach_clip) -> Path:
     """``skysense sim clip``: the paper's approach at 250 kt, 16 frames at 2.5 fps, 400x300."""
-    from skysense.cli import main
-
-    out = tmp_path_factory.mktemp("bagsim") / "clip"
-    args = "--scenario paper-approach --speed-kt 250 --fps 2.5 --size 400x300 --max-frames 16"
-    assert main(["sim", "clip", *args.split(), "--workers", "1", "--out", str(out)]) == 0
-    return out
+    return approach_clip("400x300", 16)
 
 
 @pytest.fixture

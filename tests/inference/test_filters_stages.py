@@ -7,10 +7,21 @@ import cv2
 import numpy as np
 import pytest
 
+from skysense.core.errors import ConfigError
 from skysense.geometry import Camera, Pose
-from skysense.inference.config import FeaturesConfig, PlausibilityConfig, TrackingConfig
+from skysense.inference.config import (
+    FeaturesConfig,
+    PlausibilityConfig,
+    TrackingConfig,
+    load_pipeline_config,
+)
 from skysense.inference.features import detect_features
-from skysense.inference.filters import cluster_filter, contour_filter, homography_filter
+from skysense.inference.filters import (
+    cluster_filter,
+    contour_filter,
+    grow_mask,
+    homography_filter,
+)
 from skysense.inference.plausibility import check_points
 from skysense.inference.tracks import duplicate_mask, lk_follow
 from skysense.inference.triangulation import triangulate_dlt, view_matrices
@@ -134,3 +145,14 @@ def test_ensemble_detects_inside_the_mask_only(images: tuple[str, ...]) -> None:
     if len(images) == 3:
         assert len(pts) >= len(detect_features(img, mask, FeaturesConfig(images=("raw",))))
     assert len(detect_features(img, np.zeros_like(mask), FeaturesConfig())) == 0
+
+
+def test_grow_mask_grows_by_the_given_pixels_and_the_config_refuses_negative() -> None:
+    m = np.zeros((7, 7), bool)
+    m[3, 3] = True
+    g = grow_mask(m, 2)
+    # a 5x5 square around the pixel: rows and columns 1..5
+    assert g.sum() == 25 and g[1:6, 1:6].all() and not g[0].any() and not g[:, 6].any()
+    np.testing.assert_array_equal(grow_mask(m, 0), m)
+    with pytest.raises(ConfigError, match="mask_dilate_px"):
+        load_pipeline_config("default", {"filters.mask_dilate_px": -1})

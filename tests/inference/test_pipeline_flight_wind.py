@@ -120,14 +120,9 @@ def test_estimate_keys_always_exist(windy: Scene, name: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def sim_clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from skysense.cli import main
-
-    out = tmp_path_factory.mktemp("flightclip") / "clip"
+def sim_clip(approach_clip) -> Path:
     # 2.5 fps at 250 kt: 51 m between frames, a sample frame each at a 50 m baseline
-    args = "--scenario paper-approach --speed-kt 250 --fps 2.5 --size 320x240 --max-frames 6"
-    assert main(["sim", "clip", *args.split(), "--workers", "1", "--out", str(out)]) == 0
-    return out
+    return approach_clip("320x240", 6)
 
 
 WIND_COLUMNS = ("wind_n_ms", "wind_e_ms", "wind_d_ms", "wind_sigma_ms", "wind_updates", "wind_ms")

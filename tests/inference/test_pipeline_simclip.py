@@ -12,14 +12,9 @@ from skysense.formats.run import read_iterations_csv
 
 
 @pytest.fixture(scope="module")
-def sim_clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from skysense.cli import main
-
-    out = tmp_path_factory.mktemp("simclip") / "clip"
+def sim_clip(approach_clip) -> Path:
     # 2.5 fps at 250 kt: 51 m between frames, so a 50 m baseline samples every frame
-    args = "--scenario paper-approach --speed-kt 250 --fps 2.5 --size 400x300 --max-frames 16"
-    assert main(["sim", "clip", *args.split(), "--workers", "1", "--out", str(out)]) == 0
-    return out
+    return approach_clip("400x300", 16)
 
 
 def test_rendered_approach_puts_occupied_cells_inside_the_truth(

@@ -1,4 +1,4 @@
-"""Median range of image neighbours and the grown mask: hand-worked cases."""
+"""Median range of image neighbours: hand-worked cases on a camera at the origin."""
 
 from __future__ import annotations
 
@@ -51,15 +51,3 @@ def test_config_refuses_a_negative_radius_or_a_gate_outside_0_1() -> None:
     with pytest.raises(ConfigError, match="range_median_gate"):
         load_pipeline_config("default", {"triangulation.range_median_gate": 1.5})
 
-
-def test_grow_mask_grows_by_the_given_pixels_and_the_config_refuses_negative() -> None:
-    from skysense.inference.filters import grow_mask
-
-    m = np.zeros((7, 7), bool)
-    m[3, 3] = True
-    g = grow_mask(m, 2)
-    # a 5x5 square around the pixel: rows and columns 1..5
-    assert g.sum() == 25 and g[1:6, 1:6].all() and not g[0].any() and not g[:, 6].any()
-    np.testing.assert_array_equal(grow_mask(m, 0), m)
-    with pytest.raises(ConfigError, match="mask_dilate_px"):
-        load_pipeline_config("default", {"filters.mask_dilate_px": -1})

@@ -292,6 +292,8 @@ class Pipeline:
         cfg = self.config
         ref = None if cfg.triangulation.absolute_poses else self._reference
         out_pts, out_src, out_px, out_ctr = [], [], [], []
+        tri = cfg.triangulation
+        smooth = tri.range_median_px > 0
         keeps: dict[int, np.ndarray] = {}
         for ti, tr in enumerate(self.tracks):
             if tr.n_views < 2 or tr.n_features == 0:
@@ -319,12 +321,12 @@ class Pipeline:
             idx = np.flatnonzero(emit)
             out_pts.append(X_ned[idx])
             out_src.append(np.stack([np.full(len(idx), ti), idx], axis=1))
-            out_px.append(und[-1][idx])
-            out_ctr.append(np.broadcast_to(poses[-1].C, (len(idx), 3)))
+            if smooth:  # where each point is seen now, for its image neighbours
+                out_px.append(und[-1][idx])
+                out_ctr.append(np.broadcast_to(poses[-1].C, (len(idx), 3)))
         pts = np.concatenate(out_pts) if out_pts else np.zeros((0, 3))
         src = np.concatenate(out_src) if out_src else np.zeros((0, 2), np.int64)
-        tri = cfg.triangulation
-        if tri.range_median_px > 0 and len(pts):
+        if smooth and len(pts):
             pts = median_range(pts, np.concatenate(out_ctr), np.concatenate(out_px),
                                tri.range_median_px, tri.range_median_min_points,
                                tri.range_median_gate)
