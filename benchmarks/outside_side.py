@@ -4,7 +4,7 @@ Each triangulated point of a run (``samples.npz``) that lies in no truth box is 
 along its ray from the camera: if the ray crosses a box, the point is *in front* of it
 (nearer than where the ray enters, the conservative side for avoidance) or *behind* it;
 a ray that crosses no box is *beside* every cloud (a bearing or wind error). The relative
-range error is how far in front (or behind), as a share of the range. Read per 1 km bin of the
+range error is how far in front, as a share of the range. Read per 1 km bin of the
 distance to the nearest cloud, as ``inside_share_by_km``.
 
 Not a test: a diagnostic of the estimation's errors on a clip with truth.
@@ -36,9 +36,9 @@ def ray_box_sides(
         points: (N, 3) NED points; camera: (3,) the camera centre; lo, hi: (K, 3) boxes.
 
     Returns:
-        side (N,) of 'inside', 'front', 'behind', 'beside'; error (N,) the range share
-        in front of the nearest entry (front) or beyond the farthest exit before the point
-        (behind), NaN otherwise.
+        side (N,) of 'inside', 'front', 'behind', 'beside'; error (N,) for the points in
+        front, the share of the range by which they fall short of the nearest entry (NaN
+        for the others).
     """
     v = points - camera
     r = np.linalg.norm(v, axis=1)
@@ -53,12 +53,10 @@ def ray_box_sides(
     side = np.full(len(points), "beside", dtype=object)
     err = np.full(len(points), np.nan)
     first = np.where(hit, enter, np.inf).min(axis=1)
-    past = np.where(hit & (leave < r[:, None]), leave, -np.inf).max(axis=1)
     front = ~inside & hit.any(1) & (r < first)
     behind = ~inside & hit.any(1) & ~front
     side[inside], side[front], side[behind] = "inside", "front", "behind"
     err[front] = (first[front] - r[front]) / first[front]
-    err[behind] = np.where(np.isfinite(past[behind]), (r[behind] - past[behind]) / r[behind], 0)
     return side, err
 
 
