@@ -62,10 +62,11 @@ IMPROVEMENTS = {
     "decay_visible_only": ("grid.decay_visible_only", True, False),
     "free_occluded_2d": ("grid.free_occluded_2d", True, False),
     "mask_hold": ("filters.mask_hold_frames", 2, 0),
+    "mask_dilate": ("filters.mask_dilate_px", 6, 0),
 }
 #: improvements that act only on a segmenter's masks: with --model their ablation runs with
 #: the model too (with the clip's true masks they must merely cost nothing).
-MODEL_ABLATIONS = {"mask_hold"}
+MODEL_ABLATIONS = {"mask_hold", "mask_dilate"}
 #: the flight-condition parts of issue 12, flipped one at a time in flight.yaml on the
 #: flight-like clips (--flight): name -> (setting, on, off)
 FLIGHT_PARTS = {
@@ -73,6 +74,7 @@ FLIGHT_PARTS = {
     "adjustment": ("adjustment.enabled", True, False),
     "time_offset": ("adjustment.estimate_time_offset", True, False),
     "range_median": ("triangulation.range_median_px", 40.0, 0.0),
+    "mask_dilate": ("filters.mask_dilate_px", 6, 0),
 }
 
 

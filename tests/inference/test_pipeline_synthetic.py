@@ -266,3 +266,25 @@ def test_truth_drifts_with_the_clips_wind(tmp_path: Path) -> None:
     )
     w, t0 = truth_drift(read_clip(clip_dir).info.extra)
     assert w.tolist() == [5.0, -8.0, 0.0] and t0 == 2.0
+
+
+def test_mask_dilation_gives_back_the_rim_a_shrunken_mask_lost(clip_dir: Path) -> None:
+    """A segmenter that misses a 6 px rim (eroded true masks): grown again by 6 px, the first
+    sample frame finds nearly the features of the true masks; ``segmented_px`` stays the
+    segmenter's own count."""
+    clip = read_clip(clip_dir)
+    row = next(r for r in clip.meta if int(r["frame"]) == 0)
+    img = cv2.imread(str(clip.frame_path(0)))
+    truth = cv2.imread(str(clip.mask_path(0)), cv2.IMREAD_GRAYSCALE) > 0
+    shrunk = cv2.erode(truth.astype(np.uint8), np.ones((13, 13), np.uint8)).astype(bool)
+
+    def first(mask: np.ndarray, dilate: int) -> dict:
+        cfg = load_pipeline_config("paper", overrides={"filters.mask_dilate_px": dilate})
+        pipe = Pipeline(cfg, None, clip.info.camera, origin=clip.info.origin,
+                        rng=np.random.default_rng(0))
+        return pipe.step(img, row, mask).counts
+
+    full, lost, back = first(truth, 0), first(shrunk, 0), first(shrunk, 6)
+    assert lost["features_detected"] < 0.9 * full["features_detected"]  # 844 of 966
+    assert back["features_detected"] >= 0.97 * full["features_detected"]  # 971
+    assert back["segmented_px"] == lost["segmented_px"] == int(shrunk.sum())
