@@ -75,6 +75,7 @@ FLIGHT_PARTS = {
     "time_offset": ("adjustment.estimate_time_offset", True, False),
     "range_median": ("triangulation.range_median_px", 40.0, 0.0),
     "mask_dilate": ("filters.mask_dilate_px", 6, 0),
+    "terrain": ("plausibility.min_height_above_terrain_m", 150.0, None),
 }
 
 

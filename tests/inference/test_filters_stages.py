@@ -9,6 +9,7 @@ import pytest
 
 from skysense.core.errors import ConfigError
 from skysense.geometry import Camera, Pose
+from skysense.geometry.geodesy import GeoOrigin
 from skysense.inference.config import (
     FeaturesConfig,
     PlausibilityConfig,
@@ -22,6 +23,7 @@ from skysense.inference.filters import (
     grow_mask,
     homography_filter,
 )
+from skysense.inference.pipeline import Pipeline
 from skysense.inference.plausibility import check_points
 from skysense.inference.tracks import duplicate_mask, lk_follow
 from skysense.inference.triangulation import triangulate_dlt, view_matrices
@@ -88,6 +90,32 @@ def test_plausibility_flags_each_planted_fault() -> None:
     assert res.too_far[1] and res.behind[2] and res.outside_image[3] and res.not_finite[4]
     assert res.implausible[1:5].all() and not res.implausible[0]
     assert res.keep.tolist() == [False] * 5 + [True] * 5
+
+
+def test_points_too_close_above_the_terrain_go_and_the_earth_curves() -> None:
+    """Cameras at 1500 m flying north, the terrain at 500 m, 150 m of margin: the floor is at
+    650 m. Heights by hand (R = 6371 km, h = 1500 - D + N^2 / 2R): 8 km ahead 700 m down,
+    805.0 m (kept); 900 m down, 605.0 m (dropped); 15 km ahead 860 m down, 657.7 m (kept;
+    a flat Earth would put it at 640 m, under the floor)."""
+    origin = GeoOrigin(47.95, 11.6, 1500.0)
+    poses = [Pose.from_attitude(np.array([i * 200.0, 0.0, 0.0]), 0.0, 0.0, 0.0) for i in range(4)]
+    X_ned = np.array([[8000.0, 0.0, 700.0], [8000.0, 0.0, 900.0], [15000.0, 0.0, 860.0]])
+    obs = np.stack([p.project(CAM, X_ned)[0] for p in poses])
+    P, rot, off = view_matrices(poses, CAM, None)
+    X = (X_ned - off) @ rot
+    cfg = PlausibilityConfig(min_height_above_terrain_m=150.0)
+    res = check_points(P, obs, X, X_ned, poses[-1], CAM, cfg, 650.0, origin)
+    assert res.too_low.tolist() == [False, True, False]
+    assert res.keep.tolist() == [True, False, True] and res.implausible.tolist()[1]
+    assert check_points(P, obs, X, X_ned, poses[-1], CAM, cfg).keep.all()  # no terrain
+    # the pipeline's floor: terrain + margin, and off without either
+    assert Pipeline(load_pipeline_config("paper"), None, CAM, origin, terrain_alt_m=500.0
+                    ).floor_alt_m is None  # the paper has no such test
+    flight = load_pipeline_config("paper", {"plausibility.min_height_above_terrain_m": 150.0})
+    assert Pipeline(flight, None, CAM, origin, terrain_alt_m=500.0).floor_alt_m == 650.0
+    assert Pipeline(flight, None, CAM, origin).floor_alt_m is None
+    with pytest.raises(ConfigError, match="min_height_above_terrain_m"):
+        PlausibilityConfig(min_height_above_terrain_m=-1.0)
 
 
 def test_dbscan_removes_isolated_points_only() -> None:

@@ -13,7 +13,7 @@ import yaml
 
 from skysense.core.errors import ConfigError, DataError
 from skysense.formats import read_clip
-from skysense.formats.clip import NavAccuracy
+from skysense.formats.clip import NavAccuracy, clip_terrain_alt_m
 from skysense.geometry import Pose
 from skysense.metrics.truth import clip_truth_motion
 from skysense.sim import load_scenario, meta_rows, render_clip, scenario_world
@@ -353,3 +353,23 @@ def test_a_non_mapping_nav_accuracy_is_one_problem_not_two():
     assert [p.message for p in probs] == [
         "nav_accuracy must be a mapping {position_m, attitude_deg, time_offset_s}, got 3.0"
     ]
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [("low", "terrain_alt_m must be a height"), ("-5000.0", "terrain_alt_m must be a height")],
+)
+def test_terrain_is_written_and_a_bad_one_names_clip_yaml(tmp_path: Path, value: str, message: str):
+    render_clip(load_scenario("paper-approach", **TINY), tmp_path / "c", workers=1)
+    clip = read_clip(tmp_path / "c")
+    assert clip_terrain_alt_m(clip) == 500.0  # the scenario's ground_alt_m
+    path = tmp_path / "c" / "clip.yaml"
+    data = yaml.safe_load(path.read_text())
+    data["terrain_alt_m"] = yaml.safe_load(value)
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(DataError, match=message) as exc:
+        read_clip(tmp_path / "c")
+    assert exc.value.path == path
+    del data["terrain_alt_m"]  # optional: a clip without it has no terrain
+    path.write_text(yaml.safe_dump(data))
+    assert clip_terrain_alt_m(read_clip(tmp_path / "c")) is None

@@ -43,6 +43,7 @@ __all__ = [
     "NavAccuracy",
     "TruthCloud",
     "aside_path",
+    "clip_terrain_alt_m",
     "clip_time_origin_ns",
     "clip_yaml_dict",
     "inspect_clip",
@@ -178,6 +179,14 @@ def clip_time_origin_ns(clip: Clip) -> int:
     as ROS counts) of t = 0, kept by ``skysense data import-bag``; 0 when absent (the reader
     has checked it is a whole number)."""
     return int(clip.info.extra.get("time_origin_ns", 0))
+
+
+def clip_terrain_alt_m(clip: Clip) -> float | None:
+    """clip.yaml's optional ``terrain_alt_m``: the ground's height (m, the origin's datum) under
+    the flight, for the plausibility test of points on the ground; None when absent (the reader
+    has checked it is a number in range)."""
+    v = clip.info.extra.get("terrain_alt_m")
+    return None if v is None else float(v)
 
 
 def clip_yaml_dict(info: ClipInfo) -> dict:

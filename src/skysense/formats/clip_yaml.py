@@ -90,6 +90,15 @@ def _optional_keys(data: dict, path: Path, probs: Problems) -> None:
     ns = data.get("time_origin_ns", 0)
     if isinstance(ns, bool) or not isinstance(ns, int):
         probs.add(path, f"time_origin_ns must be a whole number of ns, got {ns!r:.40}")
+    if "terrain_alt_m" in data and (
+        not is_number(data["terrain_alt_m"])
+        or out_of_range("terrain_alt_m", data["terrain_alt_m"], ALT_RANGE_M)
+    ):
+        probs.add(
+            path,
+            f"terrain_alt_m must be a height in m within {ALT_RANGE_M}, "
+            f"got {data['terrain_alt_m']!r:.40}",
+        )
     if "sim" in data and not isinstance(data["sim"], dict):  # nav_accuracy: _nav_accuracy
         probs.add(path, f"sim must be a mapping, got {data['sim']!r:.60}")
     if "truth_motion" in data:

@@ -148,6 +148,17 @@ class PlausibilityConfig:
 
     max_reprojection_px: float = 10.0
     max_range_m: float = 20000.0
+    #: not None: where the clip gives the ground's height (clip.yaml ``terrain_alt_m``), points
+    #: lower than this many metres above it are dropped: a segmenter's false positive on snow,
+    #: glare or a field is triangulated correctly, on the ground. None (or no terrain): off.
+    min_height_above_terrain_m: float | None = None
+
+    def __post_init__(self) -> None:
+        h = self.min_height_above_terrain_m
+        if h is not None and not (isinstance(h, (int, float)) and 0 <= h < 10_000):
+            raise ConfigError(
+                f"plausibility.min_height_above_terrain_m must be null or in [0, 10000) m, got {h!r}"
+            )
 
 
 @dataclass(frozen=True)

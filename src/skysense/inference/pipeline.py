@@ -75,6 +75,7 @@ class Pipeline:
         lever_arm: np.ndarray | None = None,
         rng: np.random.Generator | None = None,
         nav_accuracy: NavAccuracy | None = None,
+        terrain_alt_m: float | None = None,
     ) -> None:
         self.config = config
         self.segmenter = segmenter
@@ -82,6 +83,9 @@ class Pipeline:
         self.origin = origin if origin is not None else GeoOrigin(0.0, 0.0, 0.0)
         self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, float)
         self.rng = rng if rng is not None else np.random.default_rng(0)
+        h = config.plausibility.min_height_above_terrain_m
+        #: the lowest plausible point height (m), or None (no terrain given, or the test off)
+        self.floor_alt_m = None if terrain_alt_m is None or h is None else terrain_alt_m + h
         self.grid2d = OccupancyGrid(config.grid, 2)
         self.grid3d = OccupancyGrid(config.grid, 3)
         self.tracks: list[Track] = []
@@ -305,7 +309,8 @@ class Pipeline:
             if cfg.triangulation.refine:
                 X = refine_points(P, und, X, cfg.triangulation.refine_iterations)
             X_ned = X @ rot.T + off
-            res = check_points(P, und, X, X_ned, poses[-1], self.camera, cfg.plausibility)
+            res = check_points(P, und, X, X_ned, poses[-1], self.camera, cfg.plausibility,
+                               self.floor_alt_m, self.origin)
             c["lost_reprojection"] += int(res.bad_reprojection.sum())
             c["lost_implausible"] += int(res.implausible.sum())
             keep = res.keep

@@ -25,7 +25,7 @@ from skysense.core.files import (
     write_text_atomic,
 )
 from skysense.core.progress import progress_bar
-from skysense.formats.clip import Clip, clip_time_origin_ns
+from skysense.formats.clip import Clip, clip_terrain_alt_m, clip_time_origin_ns
 from skysense.formats.run import (
     CONFIG_FILE,
     GRID_FILE,
@@ -161,6 +161,7 @@ def _run_into(
         lever_arm=np.asarray(info.lever_arm_body),
         rng=rng if rng is not None else np.random.default_rng(0),
         nav_accuracy=info.nav_accuracy,
+        terrain_alt_m=clip_terrain_alt_m(clip),
     )
     meta = clip.meta if max_frames is None else clip.meta[:max_frames]
     rec = RunRecorder(pipe, clip, snapshot_m, len(meta))

@@ -225,7 +225,10 @@ def render_clip(
                 (tmp / "frames" / f"{i:06d}.{scenario.image_format}").unlink()
                 (tmp / "masks" / f"{i:06d}.png").unlink()
             times, counts = times[:keep], counts[:keep]
-        extra: dict = {"wind_ned": [float(v) for v in scenario.wind_ned_ms]}
+        extra: dict = {
+            "wind_ned": [float(v) for v in scenario.wind_ned_ms],
+            "terrain_alt_m": float(scenario.ground_alt_m),
+        }
         if scenario.cloud_motion_on:
             extra["truth_motion"] = TRUTH_MOTION_FILE
             write_text_atomic(tmp / TRUTH_MOTION_FILE, truth_motion_text(world, times))
