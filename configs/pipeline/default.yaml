@@ -41,10 +41,11 @@ filters:
   # 0.919), and the rim is where the corners are; its masks are upsampled from 1/4-scale
   # prototypes (at its 384x288 input one cell is 8 px of an 800x600 frame). paper-approach
   # 250 kt, single runs, the model's cells over the true-mask run's (both grown), worst 1 km
-  # bin < 10 km at 50 / 200 m: 0 px 81 / 82 %, 3 px 89.5 / 94.6 %, 4 px 90.3 / 95.9 %, 5 px 93.4 / 96.6 %,
-  # 6 px 95.1 / 97.4 %, 8 px 97.9 / 99.3 %; with true masks 6 px keeps 97-105 % of the cells
-  # per bin; inside < 7 km 99.7-99.9 % and the first inside cell unchanged at every setting.
-  # The smallest setting with >= 95 % at both baselines.
+  # bin < 10 km at 50 / 200 m: 0 px 81 / 82 %, 3 px 89.5 / 94.6 %, 4 px 90.3 / 95.9 %,
+  # 5 px 93.4 / 96.6 %, 6 px 95.1 / 97.4 %, 8 px 97.9 / 99.3 %: 6 px is the smallest with
+  # >= 95 % at both. With true masks 6 px keeps 97-105 % of the ungrown run's cells per bin;
+  # inside < 7 km 99.7-99.9 % and the first inside cell unchanged at every setting. The
+  # flight bench (70 and 250 kt, 50 and 200 m): worst bin 95-98 % in all four.
   mask_dilate_px: 6
 triangulation:
   # OFF: absolute poses for every view. The paper's poses relative to the initial frame are

@@ -1,6 +1,7 @@
 # skysense's flight preset (issue 12): default.yaml plus what a real flight needs, the wind
-# estimated from the images and the sliding-window adjustment of poses and points with the
-# INS poses as priors (clip.yaml nav_accuracy). Chosen on the flight-like clips by
+# estimated from the images, the sliding-window adjustment of poses and points with the
+# INS poses as priors (clip.yaml nav_accuracy), the median range of image neighbours and the
+# test against the terrain (clip.yaml terrain_alt_m). Chosen on the flight-like clips by
 # benchmarks/bench_pipeline.py --flight --ablate (flips each part); see the notes below.
 name: flight
 sampling:
@@ -37,7 +38,11 @@ filters:
   # Costs about 5 ms per 800x600 sample frame.
   mask_hold_frames: 2
   mask_hold_min_loss: 0.3
-  # ON, as in default.yaml (its figures there). MEASURED_DILATE
+  # ON, 6 px as in default.yaml (its figures there). Flight-like clips, the model's masks,
+  # worst 1 km bin < 10 km with it / without: 250 kt 50 m 97.8 / 97.0 %, 200 m 99.3 / 97.3 %;
+  # 70 kt 50 m 78.9 / 58.9 %, 200 m 73.1 / 64.6 % (true masks at 70 kt 200 m: 70.3 / 78.0 %,
+  # the one loss). Clean clips: the model run keeps 93-96 % of the true-mask run's cells per
+  # 1 km bin (82-91 % without). Safe only with the terrain test below (see there).
   mask_dilate_px: 6
 triangulation:
   # OFF: absolute poses for every view. The paper's poses relative to the initial frame are
@@ -60,7 +65,11 @@ plausibility:
   max_reprojection_px: 10.0
   max_range_m: 20000.0
   # ON: where clip.yaml gives terrain_alt_m, points less than 150 m above it go (counted as
-  # implausible). MEASURED_TERRAIN
+  # implausible). Flight-like, 250 kt, 50 m, model masks grown by 6 px: without it a two-frame
+  # false positive on the ground (a frame corner) became tracks that the mask hold carried on,
+  # and one cell 5 km from any cloud, 1 km below the aircraft, stayed for 154 sample frames
+  # (outliers > 1 km: 64 % of the outside cells, 1.3 % of all occupied; worst bin 95.0 %);
+  # with it 0 % and 97.8 %. At 200 m (70 and 250 kt) every figure the same with and without.
   min_height_above_terrain_m: 150.0
 cluster:
   enabled: true

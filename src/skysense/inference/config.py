@@ -157,7 +157,8 @@ class PlausibilityConfig:
         h = self.min_height_above_terrain_m
         if h is not None and not (isinstance(h, (int, float)) and 0 <= h < 10_000):
             raise ConfigError(
-                f"plausibility.min_height_above_terrain_m must be null or in [0, 10000) m, got {h!r}"
+                "plausibility.min_height_above_terrain_m must be null or in [0, 10000) m, "
+                f"got {h!r}"
             )
 
 
