@@ -25,7 +25,6 @@ from skysense.inference.runner import run_clip
 WITHHOLD_EVERY = 3
 
 
-
 def _key(image: np.ndarray) -> bytes:
     return hashlib.blake2b(np.ascontiguousarray(image).tobytes(), digest_size=16).digest()
 

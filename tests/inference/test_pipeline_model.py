@@ -23,7 +23,6 @@ from skysense.inference import Segmenter  # noqa: E402
 IMGSZ = 64
 
 
-
 @pytest.fixture(scope="module")
 def onnx_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from skysense.core.paths import REPO_CONFIGS
@@ -54,7 +53,6 @@ def onnx_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_run_with_an_onnx_model_uses_its_masks(onnx_model: Path, tmp_path: Path) -> None:
-
     clip = make_clip(tmp_path / "c", frames=8, size=(320, 240))
     out = tmp_path / "run"
     assert (

@@ -4,6 +4,7 @@ calibration error, wind shear and gusts, the stated INS accuracy (issue 12, part
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 
 import cv2
@@ -295,6 +296,32 @@ def test_flightlike_scenario_switches_everything_on():
     assert s.cloud_motion_on and s.evolution == 0.3
 
 
+@pytest.fixture(scope="module")
+def tiny_rendered(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One tiny paper-approach clip, rendered once for the clip.yaml tests below."""
+    out = tmp_path_factory.mktemp("tiny") / "c"
+    render_clip(load_scenario("paper-approach", **TINY), out, workers=1)
+    return out
+
+
+@pytest.fixture
+def clip_copy(tiny_rendered: Path, tmp_path: Path) -> Path:
+    """A copy of that clip each test may edit."""
+    return Path(shutil.copytree(tiny_rendered, tmp_path / "c"))
+
+
+def _set_key(clip_dir: Path, key: str, value: object) -> Path:
+    """Set (None: remove) one clip.yaml key; returns the file."""
+    path = clip_dir / "clip.yaml"
+    data = yaml.safe_load(path.read_text())
+    if value is None:
+        data.pop(key, None)
+    else:
+        data[key] = value
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
 @pytest.mark.parametrize(
     ("value", "message"),
     [
@@ -307,33 +334,23 @@ def test_flightlike_scenario_switches_everything_on():
         ("{time_offset_s: soon}", "nav_accuracy.time_offset_s"),
     ],
 )
-def test_bad_nav_accuracy_names_clip_yaml(tmp_path: Path, value: str, message: str):
-    render_clip(load_scenario("paper-approach", **TINY), tmp_path / "c", workers=1)
-    info = read_clip(tmp_path / "c").info
-    assert info.nav_accuracy == NavAccuracy(2.0, 0.1)
-    path = tmp_path / "c" / "clip.yaml"
-    data = yaml.safe_load(path.read_text())
-    data["nav_accuracy"] = yaml.safe_load(value)
-    path.write_text(yaml.safe_dump(data))
+def test_bad_nav_accuracy_names_clip_yaml(clip_copy: Path, value: str, message: str):
+    assert read_clip(clip_copy).info.nav_accuracy == NavAccuracy(2.0, 0.1)
+    path = _set_key(clip_copy, "nav_accuracy", yaml.safe_load(value))
     with pytest.raises(DataError, match=message) as exc:
-        read_clip(tmp_path / "c")
+        read_clip(clip_copy)
     assert exc.value.path == path
 
 
-def test_nav_accuracy_round_trips_and_defaults_when_absent(tmp_path: Path):
-    render_clip(load_scenario("paper-approach", **TINY), tmp_path / "c", workers=1)
-    path = tmp_path / "c" / "clip.yaml"
-    data = yaml.safe_load(path.read_text())
-    data["nav_accuracy"] = {"position_m": 0.7, "attitude_deg": 0.03}
-    path.write_text(yaml.safe_dump(data))
-    assert read_clip(tmp_path / "c").info.nav_accuracy == NavAccuracy(0.7, 0.03)
+def test_nav_accuracy_round_trips_and_defaults_when_absent(clip_copy: Path):
+    _set_key(clip_copy, "nav_accuracy", {"position_m": 0.7, "attitude_deg": 0.03})
+    assert read_clip(clip_copy).info.nav_accuracy == NavAccuracy(0.7, 0.03)
     # DESIGN.md's third key: a known clock offset, negative allowed
-    data["nav_accuracy"] = {"position_m": 1.0, "attitude_deg": 0.05, "time_offset_s": -0.02}
-    path.write_text(yaml.safe_dump(data))
-    assert read_clip(tmp_path / "c").info.nav_accuracy == NavAccuracy(1.0, 0.05, -0.02)
-    del data["nav_accuracy"]
-    path.write_text(yaml.safe_dump(data))
-    info = read_clip(tmp_path / "c").info
+    _set_key(clip_copy, "nav_accuracy",
+             {"position_m": 1.0, "attitude_deg": 0.05, "time_offset_s": -0.02})
+    assert read_clip(clip_copy).info.nav_accuracy == NavAccuracy(1.0, 0.05, -0.02)
+    _set_key(clip_copy, "nav_accuracy", None)
+    info = read_clip(clip_copy).info
     assert info.nav_accuracy == NavAccuracy() and "nav_accuracy" not in info.extra
 
 
@@ -355,21 +372,12 @@ def test_a_non_mapping_nav_accuracy_is_one_problem_not_two():
     ]
 
 
-@pytest.mark.parametrize(
-    ("value", "message"),
-    [("low", "terrain_alt_m must be a height"), ("-5000.0", "terrain_alt_m must be a height")],
-)
-def test_terrain_is_written_and_a_bad_one_names_clip_yaml(tmp_path: Path, value: str, message: str):
-    render_clip(load_scenario("paper-approach", **TINY), tmp_path / "c", workers=1)
-    clip = read_clip(tmp_path / "c")
-    assert clip_terrain_alt_m(clip) == 500.0  # the scenario's ground_alt_m
-    path = tmp_path / "c" / "clip.yaml"
-    data = yaml.safe_load(path.read_text())
-    data["terrain_alt_m"] = yaml.safe_load(value)
-    path.write_text(yaml.safe_dump(data))
-    with pytest.raises(DataError, match=message) as exc:
-        read_clip(tmp_path / "c")
+@pytest.mark.parametrize("value", ["low", -5000.0])
+def test_terrain_is_written_and_a_bad_one_names_clip_yaml(clip_copy: Path, value: object):
+    assert clip_terrain_alt_m(read_clip(clip_copy)) == 500.0  # the scenario's ground_alt_m
+    path = _set_key(clip_copy, "terrain_alt_m", value)
+    with pytest.raises(DataError, match="terrain_alt_m must be a height") as exc:
+        read_clip(clip_copy)
     assert exc.value.path == path
-    del data["terrain_alt_m"]  # optional: a clip without it has no terrain
-    path.write_text(yaml.safe_dump(data))
-    assert clip_terrain_alt_m(read_clip(tmp_path / "c")) is None
+    _set_key(clip_copy, "terrain_alt_m", None)  # optional: a clip without it has no terrain
+    assert clip_terrain_alt_m(read_clip(clip_copy)) is None

@@ -4,7 +4,9 @@ The float export stays the reference. Its convolutions become int8 QDQ pairs cal
 images letterboxed as the runtime does (per-channel weights, per-tensor uint8 activations);
 every other op (the head's DFL decode, sigmoid scores, the prototype output) stays float32, so
 the file keeps Ultralytics' two outputs and the metadata, and any YOLOv8-seg runtime reads it.
-On the 2-core AMX Xeon this halves the time per 640x640 inference of the lite0 model.
+Whether it is faster depends on the CPU: on this project's 2-core Xeon the lite0 model's int8
+file (input block in float) takes 74 ms per 640x640 inference against 72 ms in float
+(benchmarks/RESULTS.md), so the shipped model stays float.
 
 Accuracy is checked, not assumed: ``quantize_int8`` refuses the file unless the int8 cloud
 masks overlap the float model's on the check images (pixel IoU, ``min_iou``). Some layers

@@ -169,12 +169,12 @@ class Pipeline:
         mask = np.asarray(mask, bool)
         if mask.shape != gray.shape:
             raise DataError(f"cloud mask {mask.shape} does not match the frame {gray.shape}")
+        up.segment_ms = (time.perf_counter() - t_seg) * 1e3
         up.is_sample, up.sample_index, up.mask = True, self._n_samples, mask
         c = up.counts
         c["segmented_px"] = int(mask.sum())  # the segmenter's mask, before it is grown
         if self.config.filters.mask_dilate_px > 0:
             mask = grow_mask(mask, self.config.filters.mask_dilate_px)
-        up.segment_ms = (time.perf_counter() - t_seg) * 1e3
         if self._last_sample_c is not None:
             up.baseline_m = float(np.linalg.norm(pose.C - self._last_sample_c))
         if self._reference is None:

@@ -17,6 +17,7 @@ offers this particular robust range smoother).
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from skysense.core.checks import check_shape
 
@@ -50,8 +51,6 @@ def median_range(
     px = check_shape(np.asarray(pixels, float), [len(pts), 2], "pixels")
     if len(pts) == 0 or radius_px <= 0:
         return pts.copy()
-    from scipy.spatial import cKDTree
-
     ray = pts - ctr
     rng = np.linalg.norm(ray, axis=1)
     k = min(max_neighbours, len(pts))
