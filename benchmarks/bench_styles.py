@@ -12,9 +12,10 @@ for the same wall-clock budget, and is scored on the held-out style and on the o
 look's 300 held-out images: mask mAP50, mAP50-95, pixel IoU, and the recall of clouds of at
 least 32² px at the model's own operating threshold. ``--ultralytics`` adds YOLOv8n-seg
 trained by Ultralytics' trainer on the same data and time, scored by the same evaluator.
+``--curve 5,15,30,60`` scores every model (Ultralytics' too) at those CPU minutes of its run.
 
     .venv/bin/python benchmarks/bench_styles.py [--hold-out towering] [--minutes 15]
-        [--models lite0,n] [--ultralytics] [--out bench-out]
+        [--models lite0,n] [--ultralytics] [--curve 5,15,30,60] [--out bench-out]
 
 Not a test: figures depend on the machine and on what else runs on it.
 """
@@ -75,26 +76,27 @@ def main() -> None:
     ap.add_argument("--models", default="lite0,n")
     ap.add_argument("--ultralytics", action="store_true")
     ap.add_argument("--out", default="bench-out")
-    ap.add_argument("--curve", default="", help="minute marks for the first model's curve")
+    ap.add_argument("--curve", default="", help="minute marks for every model's curve")
     args = ap.parse_args()
     root = Path(args.out)
     mix, default, held = datasets(root, args.hold_out)
     rows = []
-    for i, model in enumerate(filter(None, args.models.split(","))):
+    for model in filter(None, args.models.split(",")):
         out = root / f"styles-{args.hold_out}-{model}"
         cmd = [PY, str(REPO / "benchmarks" / "bench_train.py"), "--model", model,
                "--minutes", str(args.minutes), "--data", str(mix), "--n-train", "2000",
                "--val-during", "100", "--val-data", f"{held},{default}", "--out", str(out)]
-        if args.curve and i == 0:
+        if args.curve:
             cmd += ["--curve", args.curve]
         subprocess.run(cmd, check=True)
         report = json.loads((out / "bench.json").read_text(encoding="utf-8"))
         rows.append(_row(f"skysense {model}", report, str(held), str(default)))
     if args.ultralytics:
         out = root / f"styles-{args.hold_out}-ultralytics"
-        subprocess.run([PY, str(REPO / "benchmarks" / "bench_train_ultralytics.py"),
-                        "--minutes", str(args.minutes), "--data", str(mix), "--n-train", "2000",
-                        "--val-data", f"{held},{default}", "--out", str(out)], check=True)
+        cmd = [PY, str(REPO / "benchmarks" / "bench_train_ultralytics.py"),
+               "--minutes", str(args.minutes), "--data", str(mix), "--n-train", "2000",
+               "--val-data", f"{held},{default}", "--out", str(out)]
+        subprocess.run(cmd + (["--curve", args.curve] if args.curve else []), check=True)
         report = json.loads((out / "bench.json").read_text(encoding="utf-8"))
         rows.append(_row("Ultralytics YOLOv8n-seg", report, str(held), str(default)))
     lines = [

@@ -8,10 +8,15 @@ argument re-plans the epochs to end inside the budget). The final weights are ex
 Ultralytics' exporter and scored by *our* torch-free Segmenter and evaluator on the same 300
 held-out images, so both rows go through one decoder and one metric implementation.
 
+``--curve 5,15,30,60`` has Ultralytics keep every epoch's weights (``save_period=1``) and
+scores, for each mark, the last epoch its own clock (results.csv's ``time``) ended before it,
+as ``bench_train.py --curve`` does for ours: mask mAP50 against CPU minutes within one run.
+
 Ultralytics is a dev-only dependency (AGPL): this script is never part of the package.
 
     .venv/bin/python benchmarks/bench_train_ultralytics.py [--minutes 15]
         [--data bench-out/train/data] [--out bench-out/train-ultralytics] [--imgsz 320]
+        [--val-data DIR[,DIR...]] [--curve 5,15,30,60]
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from bench_train import KEYS, PIXEL_CONF  # noqa: E402
+from bench_train import KEYS, PIXEL_CONF, _curve_lines  # noqa: E402
 
 
 def _offline_ultralytics(out: Path) -> None:
@@ -65,13 +70,59 @@ def _subset_yaml(data: Path, n_train: int, work: Path) -> Path:
     return out
 
 
-def _epochs_and_seconds(results_csv: Path) -> tuple[int, float]:
-    """Epochs trained and Ultralytics' own training clock, from its results.csv."""
+def _epoch_ends(results_csv: Path) -> list[float]:
+    """Ultralytics' own training clock (seconds) at the end of each epoch, from its results.csv."""
     import csv
 
     with open(results_csv, newline="", encoding="utf-8") as fh:
         rows = [{k.strip(): v for k, v in r.items()} for r in csv.DictReader(fh)]
-    return len(rows), float(rows[-1]["time"]) if rows else 0.0
+    return [float(r["time"]) for r in rows]
+
+
+def _export(weights: Path, imgsz: int, dest: Path) -> Path:
+    """Ultralytics' own ONNX export of one checkpoint (in a scratch folder), copied to ``dest``."""
+    from ultralytics import YOLO
+
+    with tempfile.TemporaryDirectory() as tmp:
+        shutil.copy(weights, Path(tmp) / "w.pt")
+        onnx = Path(YOLO(str(Path(tmp) / "w.pt")).export(format="onnx", imgsz=imgsz, simplify=True))
+        shutil.copy(onnx, dest)
+    return dest
+
+
+def _score(onnx: Path, where: str | Path, n_val: int, max_det: int) -> dict:
+    """Our Segmenter and evaluator on ``where``'s val split, read at Ultralytics' predict conf."""
+    from skysense.datasets import open_dataset
+    from skysense.inference import Segmenter
+    from skysense.metrics.evaluate import evaluate_dataset
+
+    val = open_dataset(where, "val")
+    val = [val[i] for i in range(min(n_val, len(val)))]
+    seg = Segmenter(onnx, conf=0.001, max_det=max_det)
+    # Ultralytics' predict default (0.25) is its operating point: it writes no conf
+    return evaluate_dataset(seg, val, {0: "cloud"}, PIXEL_CONF, max_det,
+                            show_progress=False, operating_conf=PIXEL_CONF)
+
+
+def _curve(out: Path, ends_s: list[float], args: argparse.Namespace, data: Path) -> list[dict]:
+    """Score the last epoch ended before each minute mark, on the val split and ``--val-data``."""
+    rows: list[dict] = []
+    for mark in sorted(float(m) for m in args.curve.split(",")):
+        done = [i for i, t in enumerate(ends_s) if t / 60 <= mark + 1e-9]
+        if not done or (rows and rows[-1]["epoch"] == done[-1] + 1):
+            continue
+        i = done[-1]
+        # Ultralytics names an epoch's file by its 0-based index: results.csv's k is epoch{k-1}
+        onnx = _export(out / "run" / "weights" / f"epoch{i}.pt", args.imgsz,
+                       out / f"epoch{i + 1:03d}.onnx")
+        res = _score(onnx, data, args.n_val, args.max_det)
+        other = {o: _score(onnx, o, args.n_val, args.max_det)
+                 for o in filter(None, args.val_data.split(","))}
+        rows.append({"mark_min": mark, "minutes": ends_s[i] / 60, "epoch": i + 1,
+                     **{k: res[k] for k in KEYS}, "other": other})
+        print(f"curve: {ends_s[i] / 60:.1f} min (epoch {i + 1}) mask mAP50 {res['mAP50']:.3f}"
+              + "".join(f", {o} {r['mAP50']:.3f}" for o, r in other.items()), file=sys.stderr)
+    return rows
 
 
 def main() -> None:
@@ -85,6 +136,7 @@ def main() -> None:
     ap.add_argument("--n-val", type=int, default=300)
     ap.add_argument("--max-det", type=int, default=100)
     ap.add_argument("--val-data", default="", help="more datasets to score on (comma-separated)")
+    ap.add_argument("--curve", default="", help="minute marks for the accuracy-time curve")
     args = ap.parse_args()
 
     out = Path(args.out).resolve()
@@ -96,9 +148,6 @@ def main() -> None:
     _offline_ultralytics(out)
 
     from ultralytics import YOLO
-
-    from skysense.datasets import open_dataset
-    from skysense.inference import Segmenter
 
     data_yaml = _subset_yaml(data, args.n_train, out)
     model = YOLO("yolov8n-seg.yaml")
@@ -121,33 +170,21 @@ def main() -> None:
         seed=0,
         deterministic=False,
         verbose=False,
+        save_period=1 if args.curve else -1,
     )
     wall = time.monotonic() - t0
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     weights = out / "run" / "weights" / "last.pt"
     trained = YOLO(str(weights))
-    epochs, train_s = _epochs_and_seconds(out / "run" / "results.csv")
-    with tempfile.TemporaryDirectory() as tmp:
-        shutil.copy(weights, Path(tmp) / "last.pt")
-        onnx = Path(
-            YOLO(str(Path(tmp) / "last.pt")).export(format="onnx", imgsz=args.imgsz, simplify=True)
-        )
-        shutil.copy(onnx, out / "yolov8n-seg.onnx")
+    ends_s = _epoch_ends(out / "run" / "results.csv")
+    epochs, train_s = len(ends_s), (ends_s[-1] if ends_s else 0.0)
+    onnx = _export(weights, args.imgsz, out / "yolov8n-seg.onnx")
+    curve = _curve(out, ends_s, args, data) if args.curve else []
 
-    from skysense.metrics.evaluate import evaluate_dataset
-
-    def score(where: str | Path) -> dict:
-        val = open_dataset(where, "val")
-        val = [val[i] for i in range(min(args.n_val, len(val)))]
-        seg = Segmenter(out / "yolov8n-seg.onnx", conf=0.001, max_det=args.max_det)
-        # Ultralytics' predict default (0.25) is its operating point: it writes no conf
-        return evaluate_dataset(seg, val, {0: "cloud"}, PIXEL_CONF, args.max_det,
-                                show_progress=False, operating_conf=PIXEL_CONF)
-
-    res = score(data)
+    res = _score(onnx, data, args.n_val, args.max_det)
     other = {}
     for where in filter(None, args.val_data.split(",")):
-        r = score(where)
+        r = _score(onnx, where, args.n_val, args.max_det)
         other[where] = {k: r[k] for k in (*KEYS, "operating_recall_large")} | {
             "operating_conf": PIXEL_CONF}
     n_params = sum(p.numel() for p in trained.model.parameters())
@@ -165,6 +202,7 @@ def main() -> None:
         "params": n_params,
         "model": {k: res[k] for k in (*KEYS, "box_mAP50")},
         "other_val": other,
+        "curve": curve,
     }
     m = report["model"]
     row = (
@@ -174,7 +212,7 @@ def main() -> None:
         f"{peak_mb / 1024:.2f} GB |"
     )
     print(row)
-    (out / "bench.md").write_text(row + "\n", encoding="utf-8")
+    (out / "bench.md").write_text("\n".join([row, *_curve_lines(curve)]) + "\n", encoding="utf-8")
     (out / "bench.json").write_text(json.dumps(report, indent=2), encoding="utf-8")
 
 
