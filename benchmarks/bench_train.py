@@ -61,6 +61,39 @@ def _dataset(args: argparse.Namespace) -> Path:
     return data
 
 
+def _calibration_data(data: Path, n_train: int, n: int, dest: Path) -> Path:
+    """A dataset yaml whose train split lists ``n`` images spread evenly over the first ``n_train``.
+
+    A step costs more the more clouds its images hold (one mask loss per cloud), and a mixed
+    dataset's first images are often one source: ``mix-towering`` lists the original look
+    (about 7 clouds an image) before the styled images (about 20). Calibrated on its first
+    images, the ``n`` model planned 21 epochs at 12.6 images/s for 60 minutes and then trained
+    at 8.2, so the budget stopped it before its schedule annealed.
+    """
+    import yaml
+
+    from skysense.datasets import open_dataset
+    from skysense.datasets.layout import resolve_layout
+
+    train, val = open_dataset(data, "train"), open_dataset(data, "val")
+    total = min(n_train, len(train)) if n_train > 0 else len(train)
+    m = min(n, total)
+    picks = sorted({round(k * (total - 1) / max(m - 1, 1)) for k in range(m)})
+    dest.mkdir(parents=True, exist_ok=True)
+    for name, items in (("train", [train[i] for i in picks]),
+                        ("val", [val[i] for i in range(len(val))])):
+        (dest / f"{name}.txt").write_text(
+            "".join(f"{Path(it.path).resolve()}\n" for it in items), encoding="utf-8")
+    layout = resolve_layout(data)
+    spec = {"path": str(dest.resolve()), "train": "train.txt", "val": "val.txt",
+            "names": dict(enumerate(layout.names))}
+    if layout.channels:
+        spec["channels"] = layout.channels
+    out = dest / "dataset.yaml"
+    out.write_text(yaml.safe_dump(spec, sort_keys=False), encoding="utf-8")
+    return out
+
+
 def _score(weights: Path, data: str | Path, names: dict, n_val: int, max_det: int) -> dict:
     """Mask and pixel figures of a checkpoint on a dataset's val split (skysense eval's code)."""
     from skysense.datasets import open_dataset
@@ -197,6 +230,8 @@ def main() -> None:
     for threads in [args.threads] if args.threads else sorted({1, cores}):
         calib = out / f"calib{threads}"
         shutil.rmtree(calib, ignore_errors=True)
+        calib_data = _calibration_data(data, args.n_train, args.calib_steps * cfg.batch,
+                                       out / "calib-data")
         ccfg = load_train_config(
             args.config,
             overrides={
@@ -207,7 +242,7 @@ def main() -> None:
                 "max_images": args.calib_steps * cfg.batch,
             },
         )
-        hist = train(ccfg, data=data, out=calib, show_progress=False).history
+        hist = train(ccfg, data=calib_data, out=calib, show_progress=False).history
         first_ips = hist[0]["images"] / hist[0]["train_s"]
         ips = hist[-1]["images"] / hist[-1]["train_s"]
         print(
