@@ -71,6 +71,9 @@ def test_miss_kinds_name_each_way_a_large_cloud_is_missed() -> None:
     assert kinds == ["found", "merged", "missed", "partial", "missed", "small"]
     # the low-scored exact detection finds its cloud once conf allows it
     assert miss_kinds(pred, scores, gt, conf=0.05)[4] == "found"
+    # nothing above conf: every large cloud is missed, the small one stays small
+    assert miss_kinds(pred, scores, gt, conf=0.95) == ["missed"] * 5 + ["small"]
+    assert miss_kinds(np.zeros((0, h, w), bool), np.zeros(0), gt[:1], conf=0.3) == ["missed"]
 
 
 def test_miss_kinds_agree_with_operating_recall_and_name_a_taken_match() -> None:

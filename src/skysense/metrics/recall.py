@@ -92,14 +92,14 @@ def miss_kinds(pred_masks: np.ndarray, scores: np.ndarray, gt_masks: np.ndarray,
         pred_masks: (N, H, W) bool; scores: (N,); gt_masks: (M, H, W) bool.
     """
     gt = np.asarray(gt_masks, bool)
-    areas = gt.reshape(len(gt), -1).sum(1)
+    areas = gt.sum(axis=(1, 2))
     scores = np.asarray(scores, float).reshape(-1)
     keep = np.flatnonzero(scores >= conf)
     keep = keep[np.argsort(-scores[keep], kind="mergesort")]
     pm = np.asarray(pred_masks, bool)[keep] if keep.size else np.zeros((0, *gt.shape[1:]), bool)
     ious = mask_iou(pm, gt) if keep.size and len(gt) else np.zeros((len(pm), len(gt)))
     claimed = matched_ground_truth(ious, iou)
-    pred_area = pm.reshape(len(pm), -1).sum(1)
+    pred_area = pm.sum(axis=(1, 2))
     kinds = []
     for j, g in enumerate(gt):
         if areas[j] < min_area:
@@ -108,7 +108,7 @@ def miss_kinds(pred_masks: np.ndarray, scores: np.ndarray, gt_masks: np.ndarray,
         if claimed[j]:
             kinds.append("found")
             continue
-        inter = (pm & g).reshape(len(pm), -1).sum(1)
+        inter = (pm & g).sum(axis=(1, 2))
         inside = pm[inter > 0.5 * np.maximum(pred_area, 1)]
         union = inside.any(0) if len(inside) else np.zeros_like(g)
         if len(pm) and ious[:, j].max() >= iou:
