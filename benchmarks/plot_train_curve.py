@@ -34,7 +34,7 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     dest, specs = Path(sys.argv[1]), sys.argv[2:]
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    fig, ax = plt.subplots(figsize=(10, 4.2), dpi=110)
     styles = {"sim-default": "-", "sim-towering": "--"}
     names = {"sim-default": "original look", "sim-towering": "towering (never trained on)"}
     for spec in specs:
@@ -53,7 +53,7 @@ def main() -> None:
     ax.set_xlim(0, 65)
     ax.set_ylim(0, 0.75)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the lines
     fig.tight_layout()
     dest.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(dest)
