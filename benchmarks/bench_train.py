@@ -115,20 +115,25 @@ def _score(weights: Path, data: str | Path, names: dict, n_val: int, max_det: in
         "by_size": res["by_size"], "operating_conf": op}
 
 
+def mark_epochs(ends_min: list[float], marks: str) -> list[tuple[float, int]]:
+    """(mark, 0-based epoch) for each minute mark in ``marks`` ("5,15,30"): the last epoch
+    that ended by it; a mark before the first epoch's end, or on the same epoch as the one
+    before it, gives no pair. Shared with ``bench_train_ultralytics.py --curve``."""
+    pairs: list[tuple[float, int]] = []
+    for mark in sorted(float(m) for m in marks.split(",") if m):
+        done = [i for i, t in enumerate(ends_min) if t <= mark + 1e-9]
+        if done and not (pairs and pairs[-1][1] == done[-1]):
+            pairs.append((mark, done[-1]))
+    return pairs
+
+
 def _curve(
     run: Path, history: list[dict], args: argparse.Namespace, data: Path, names: dict
 ) -> list[dict]:
     """Score the last epoch ended before each minute mark (and the final one) on the val split."""
-    marks = sorted(float(m) for m in args.curve.split(","))
     ends = [sum(r["time_s"] for r in history[: i + 1]) / 60 for i in range(len(history))]
     rows = []
-    for mark in marks:
-        done = [i for i, t in enumerate(ends) if t <= mark + 1e-9]
-        if not done:
-            continue
-        i = done[-1]
-        if rows and rows[-1]["epoch"] == i + 1:
-            continue
+    for mark, i in mark_epochs(ends, args.curve):
         weights = run / "epochs" / f"epoch{i + 1:03d}.pt"
         res = _score(weights, data, names, args.n_val, args.max_det)
         # the other val sets too: the in-distribution and held-out curves come from the same run

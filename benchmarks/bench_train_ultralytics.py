@@ -34,7 +34,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from bench_train import KEYS, PIXEL_CONF, _curve_lines  # noqa: E402
+from bench_train import KEYS, PIXEL_CONF, _curve_lines, mark_epochs  # noqa: E402
 
 
 def _offline_ultralytics(out: Path) -> None:
@@ -107,11 +107,7 @@ def _score(onnx: Path, where: str | Path, n_val: int, max_det: int) -> dict:
 def _curve(out: Path, ends_s: list[float], args: argparse.Namespace, data: Path) -> list[dict]:
     """Score the last epoch ended before each minute mark, on the val split and ``--val-data``."""
     rows: list[dict] = []
-    for mark in sorted(float(m) for m in args.curve.split(",")):
-        done = [i for i, t in enumerate(ends_s) if t / 60 <= mark + 1e-9]
-        if not done or (rows and rows[-1]["epoch"] == done[-1] + 1):
-            continue
-        i = done[-1]
+    for mark, i in mark_epochs([t / 60 for t in ends_s], args.curve):
         # Ultralytics names an epoch's file by its 0-based index: results.csv's k is epoch{k-1}
         onnx = _export(out / "run" / "weights" / f"epoch{i}.pt", args.imgsz,
                        out / f"epoch{i + 1:03d}.onnx")
