@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from synthetic_clip import CLOUDS, make_clip
 
+from skysense.core.errors import ConfigError
 from skysense.formats import read_clip
 from skysense.inference.config import load_pipeline_config
 from skysense.inference.pipeline import Pipeline
@@ -288,3 +289,49 @@ def test_mask_dilation_gives_back_the_rim_a_shrunken_mask_lost(clip_dir: Path) -
     assert lost["features_detected"] < 0.9 * full["features_detected"]  # 844 of 966
     assert back["features_detected"] >= 0.97 * full["features_detected"]  # 971
     assert back["segmented_px"] == lost["segmented_px"] == int(shrunk.sum())
+
+
+def _sideways_speeds(clip_dir: Path, overrides: dict) -> tuple[np.ndarray, int]:
+    """Run ``paper`` on the synthetic clip: each emitted point's ``v sin θ`` (m/s, θ its
+    bearing off the flight line from the camera that emitted it) and the points held back."""
+    clip = read_clip(clip_dir)
+    cfg = load_pipeline_config("paper", overrides={"sampling.baseline_m": 50.0, **overrides})
+    pipe = Pipeline(cfg, None, clip.info.camera, origin=clip.info.origin,
+                    rng=np.random.default_rng(0))
+    speeds, held, prev = [], 0, None
+    for row in clip.meta:
+        f = int(row["frame"])
+        if not pipe.wants_frame(row):
+            pipe.step(None, row)
+            continue
+        img = cv2.imread(str(clip.frame_path(f)))
+        up = pipe.step(img, row, cv2.imread(str(clip.mask_path(f)), cv2.IMREAD_GRAYSCALE) > 0)
+        held += up.counts["held_drift"]
+        if prev is not None and len(up.points):
+            vel = (up.pose.C - prev[0]) / (up.t - prev[1])
+            ray = up.points - up.pose.C
+            ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+            speeds.append(np.linalg.norm(np.cross(ray, vel), axis=1))
+        prev = (up.pose.C, up.t)
+    return np.concatenate(speeds), held
+
+
+def test_drift_gate_holds_back_the_points_near_the_focus_of_expansion(clip_dir: Path) -> None:
+    free, held = _sideways_speeds(clip_dir, {})
+    assert held == 0  # off by default
+    cut = float(np.median(free))  # m/s: half the points' baseline grows across them slower
+    # a 0.1·cut m/s slide may cost 10 % of the range: points whose v sin θ < cut are held back
+    gated, held = _sideways_speeds(
+        clip_dir, {"triangulation.surface_drift_ms": 0.1 * cut,
+                   "triangulation.max_drift_range_error": 0.1}
+    )
+    assert held > 0
+    assert 0 < len(gated) < 0.8 * len(free)
+    assert gated.min() >= 0.95 * cut, (gated.min(), cut)
+
+
+def test_config_refuses_a_negative_drift_or_an_error_share_outside_0_1() -> None:
+    with pytest.raises(ConfigError, match="surface_drift_ms"):
+        load_pipeline_config("default", {"triangulation.surface_drift_ms": -0.5})
+    with pytest.raises(ConfigError, match="max_drift_range_error"):
+        load_pipeline_config("default", {"triangulation.max_drift_range_error": 0.0})

@@ -10,6 +10,7 @@ from skysense.geometry import Camera, Pose
 from skysense.inference.filters import fit_homography
 from skysense.inference.triangulation import (
     air_mass_poses,
+    cross_speeds,
     project_points,
     refine_points,
     reprojection_errors,
@@ -121,6 +122,40 @@ def test_points_behind_and_angles() -> None:
     # a point straight ahead on the flight line (the focus of expansion) has no angle at all
     foe = np.array([[20000.0, 0.0, -1500.0]])
     assert triangulation_angles(np.stack([p.C for p in poses]), foe)[0] < 1e-3
+
+
+def test_cross_speeds_hand_worked() -> None:
+    # 36 m/s (70 kt) north for 10 s: 360 m of baseline, the last camera at x = 360 m
+    C = np.array([[0.0, 0.0, -1500.0], [180.0, 0.0, -1500.0], [360.0, 0.0, -1500.0]])
+    t = np.array([0.0, 5.0, 10.0])
+    s30, c30 = np.sin(np.radians(30)), np.cos(np.radians(30))
+    X = C[-1] + np.array([
+        [8000.0, 0.0, 0.0],  # straight ahead: the baseline never grows across the ray
+        [8000.0 * c30, 8000.0 * s30, 0.0],  # 30° off: 360 m · sin 30° in 10 s
+        [0.0, 8000.0, 0.0],  # abeam: all of it
+    ])
+    np.testing.assert_allclose(cross_speeds(C, t, X), [0.0, 18.0, 36.0], atol=1e-9)
+    # views that span no time give no speed to divide by
+    assert np.isinf(cross_speeds(C, np.zeros(3), X)).all()
+
+
+def test_a_sliding_point_looks_nearer_by_slide_over_cross_speed() -> None:
+    """The relation the drift gate rests on: a feature sliding ``u`` m/s across its ray, away
+    from the focus of expansion, triangulates about ``u / (cross + u)`` of its range too near."""
+    v, u, R, th = 36.0, 1.0, 8000.0, np.radians(30.0)
+    times = np.linspace(0.0, 10.0, 11)
+    poses = [Pose.from_attitude(np.array([v * tk, 0.0, -1500.0]), 0.0, 0.0, 30.0) for tk in times]
+    ray = np.array([np.cos(th), np.sin(th), 0.0])
+    away = np.array([-np.sin(th), np.cos(th), 0.0])  # across the ray, away from the flight line
+    x_now = poses[-1].C + R * ray
+    pts = [x_now + u * (tk - times[-1]) * away for tk in times]
+    obs = np.stack([p.project(CAM, x[None])[0] for p, x in zip(poses, pts, strict=True)])
+    P, rot, off = view_matrices(poses, CAM, None)
+    X = triangulate_dlt(P, obs) @ rot.T + off
+    cross = cross_speeds(np.stack([p.C for p in poses]), times, X)[0]
+    assert cross == pytest.approx(v * np.sin(th), rel=0.02)  # 18 m/s
+    short = 1.0 - np.linalg.norm(X[0] - poses[-1].C) / R
+    assert short == pytest.approx(u / (cross + u), rel=0.1)  # about 5 %, not 0
 
 
 def test_homography_matches_kornia_dlt_on_inliers() -> None:

@@ -67,6 +67,7 @@ ITERATION_COLUMNS = (
     # beyond DESIGN.md's list: the improvements' own counters and the track count
     "lost_duplicate",
     "held_angle",
+    "held_drift",
     "held_mask_px",
     "kept_by_mask_hold",
     "tracks",

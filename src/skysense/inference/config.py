@@ -124,6 +124,12 @@ class TriangulationConfig:
     #: > 0 holds back points whose rays meet at a smaller angle (clouds near the focus of
     #: expansion triangulate badly, paper section 4.2).
     min_angle_deg: float = 0.0
+    #: > 0: the speed (m/s) at which cloud surface features may slide over the cloud (its
+    #: evolution); points whose views' baseline grew across their ray so slowly that such a
+    #: slide would cost more than ``max_drift_range_error`` of their range are held back
+    #: (``triangulation.cross_speeds``). 0: off.
+    surface_drift_ms: float = 0.0
+    max_drift_range_error: float = 0.1
     #: > 0: each point takes the median range of its image neighbours within this radius
     #: (``inference/range_smoothing.py``: an evolving cloud surface biases each track's range
     #: by its own slide); 0 keeps every point where its track put it (the paper).
@@ -132,6 +138,11 @@ class TriangulationConfig:
     range_median_gate: float = 0.3
 
     def __post_init__(self) -> None:
+        if self.surface_drift_ms < 0 or not 0 < self.max_drift_range_error <= 1:
+            raise ConfigError(
+                "triangulation.surface_drift_ms must be >= 0 and max_drift_range_error in "
+                f"(0, 1]; got {self.surface_drift_ms} and {self.max_drift_range_error}"
+            )
         if self.range_median_px < 0 or self.range_median_min_points < 1 or not (
             0 < self.range_median_gate <= 1
         ):

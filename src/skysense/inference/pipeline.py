@@ -39,6 +39,7 @@ from skysense.inference.range_smoothing import median_range
 from skysense.inference.result import Segmentation
 from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks, stack_last
 from skysense.inference.triangulation import (
+    cross_speeds,
     refine_points,
     triangulate_dlt,
     triangulation_angles,
@@ -321,6 +322,12 @@ class Pipeline:
                 )
                 held = keep & (ang < cfg.triangulation.min_angle_deg)
                 c["held_angle"] += int(held.sum())
+                emit &= ~held
+            if tri.surface_drift_ms > 0 and emit.any():
+                speed = cross_speeds(np.stack([p.C for p in poses]), np.asarray(tr.times),
+                                     np.where(emit[:, None], X_ned, 0.0))
+                held = emit & (tri.surface_drift_ms > tri.max_drift_range_error * speed)
+                c["held_drift"] += int(held.sum())
                 emit &= ~held
             keeps[ti] = keep
             idx = np.flatnonzero(emit)

@@ -143,6 +143,34 @@ def triangulation_angles(centres: np.ndarray, X: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0)))
 
 
+def cross_speeds(centres: np.ndarray, times: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """How fast (N,) in m/s the views' baseline grew across each point's ray from the last view.
+
+    A cloud surface feature that slides at ``u`` m/s over the track's time span moves its
+    bearing as a range error of about ``u / cross_speed`` of the range would: the parallax
+    grows with the baseline across the ray, the slide with the time (issue 12, cloud
+    evolution). The same slide costs a 70 kt aircraft 3.5 times the range error of a 250 kt
+    one, and points near the focus of expansion the most.
+
+    Args:
+        centres: (V, 3) camera centres of the views (in the air mass's frame when a wind is
+            removed), oldest first; times: (V,) their times, s; X: (N, 3) the points.
+
+    Returns:
+        (N,) ``|(C_last − C_first) × r̂| / (t_last − t_first)`` with ``r̂`` the unit ray from the
+        last camera to the point; +inf when the views span no time.
+    """
+    C = check_shape(np.asarray(centres, np.float64), ["V", 3], "centres")
+    t = check_shape(np.asarray(times, np.float64), [C.shape[0]], "times")
+    X = check_shape(np.asarray(X, np.float64), ["N", 3], "X")
+    span = float(t[-1] - t[0])
+    if span <= 0:
+        return np.full(len(X), np.inf)
+    r = X - C[-1]
+    r = r / np.maximum(np.linalg.norm(r, axis=1, keepdims=True), 1e-12)
+    return np.linalg.norm(np.cross(C[-1] - C[0], r), axis=1) / span
+
+
 def air_mass_poses(
     poses: Sequence[Pose], times: Sequence[float], t_now: float, wind_ned: np.ndarray
 ) -> list[Pose]:

@@ -29,6 +29,7 @@ COUNT_KEYS = (
     "lost_reprojection",
     "lost_implausible",
     "held_angle",
+    "held_drift",
     "lost_cluster",
     "points_triangulated",
     "tracks",

@@ -1,0 +1,173 @@
+"""How fast may the clouds change shape before the estimation under flight conditions fails?
+
+Renders ``paper-approach-flightlike`` (every error of issue 12 on) at one speed with its
+``evolution`` set to each level in turn (0: rigid clouds that drift with the wind; 0.3: the
+scenario's own), and runs a pipeline config on each with the clip's true masks, the wind never
+given, at 50 and 200 m baseline. True masks keep the segmenter out of it: what is left is the
+estimation against the clouds' change of shape. It writes one table (markdown and JSON) with
+issue 12's bars: the worst 1 km bin from 10 km in, the first inside cell, the outliers over
+1 km, the wind error at 8 km (and its root mean square while the nearest cloud is 5-11 km
+away, a steadier reading of the same filter), and the inside share below 7 km.
+
+In straight flight a cloud surface that slides at ``u`` m/s under a feature moves its bearing
+as a range error of ``u / (v sin θ)`` would (``triangulation.cross_speeds``), so the same
+evolution costs a 70 kt aircraft 3.5 times the range error of a 250 kt one.
+
+Clips are reused from ``OUT/clips``; each 70 kt clip at 2.5 fps is about 1,050 frames (about
+4 minutes on 2 cores). Runs go ``--workers`` at a time with ``--threads`` each.
+
+Examples:
+    python benchmarks/bench_evolution.py --out bench-out/evo
+    python benchmarks/bench_evolution.py --levels 0,0.3 --speed-kt 250 --out bench-out/evo250
+    python benchmarks/bench_evolution.py --configs flight,my-flight.yaml --out bench-out/evo
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+SKYSENSE = [sys.executable, "-m", "skysense.cli"]
+SCENARIO = ROOT / "configs" / "scenarios" / "paper-approach-flightlike.yaml"
+
+
+def render(out: Path, speed_kt: float, level: float, fps: float, workers: int) -> Path:
+    """Render (or reuse) the flight-like clip with ``evolution: level``."""
+    clip = out / "clips" / f"clip{speed_kt:.0f}_evo{level:g}_fps{fps:g}"
+    if (clip / "meta.csv").is_file():
+        return clip
+    scen = yaml.safe_load(SCENARIO.read_text())
+    scen["evolution"] = level
+    scen["name"] = f"{scen['name']}-evo{level:g}"
+    path = clip.with_suffix(".yaml")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(scen, sort_keys=False))
+    print(f"render {clip.name}", flush=True)
+    subprocess.run(
+        [*SKYSENSE, "sim", "clip", "--scenario", str(path), "--speed-kt", str(speed_kt),
+         "--fps", str(fps), "--workers", str(workers), "--out", str(clip)],
+        check=True, stderr=subprocess.DEVNULL,
+    )
+    return clip
+
+
+def wind_rms(iterations: Path, near_m: float = 5000.0, far_m: float = 11000.0) -> float | None:
+    """Root mean square horizontal wind error (m/s) while the nearest cloud is in [near, far]."""
+    errs = []
+    with iterations.open(newline="", encoding="utf-8") as f:
+        for r in csv.DictReader(f):
+            try:
+                d = float(r["dist_nearest_cloud_m"])
+                n, e, tn, te = (float(r[k]) for k in
+                                ("wind_n_ms", "wind_e_ms", "true_wind_n", "true_wind_e"))
+            except (KeyError, ValueError):
+                return None
+            if near_m <= d <= far_m and all(map(math.isfinite, (n, e, tn, te))):
+                errs.append((n - tn) ** 2 + (e - te) ** 2)
+    return math.sqrt(sum(errs) / len(errs)) if errs else None
+
+
+def run_one(clip: Path, config: str, baseline: float, out: Path, threads: int) -> Path:
+    """One ``skysense run`` with true masks (reused when its metrics.json is there)."""
+    name = Path(config).stem if config.endswith(".yaml") else config
+    run = out / "runs" / f"{clip.name}__{name}__{baseline:.0f}m"
+    if not (run / "metrics.json").is_file():
+        subprocess.run(
+            [*SKYSENSE, "run", "--clip", str(clip), "--mask-source", "truth", "--config", config,
+             "--baseline-m", str(baseline), "--threads", str(threads), "--no-report",
+             "--out", str(run)],
+            check=True, stdout=subprocess.DEVNULL,
+        )
+    return run
+
+
+def result(run: Path, level: float, config: str, baseline: float) -> dict:
+    m = json.loads((run / "metrics.json").read_text(encoding="utf-8"))
+    return {
+        "evolution": level,
+        "config": Path(config).stem if config.endswith(".yaml") else config,
+        "baseline_m": baseline,
+        "worst_bin_lt10km": m.get("inside_share_worst_bin_lt10km"),
+        "first_inside_m": m.get("first_inside_m"),
+        "outliers_gt1km_of_outside": m.get("outliers_gt1km_share"),
+        "outliers_gt1km_of_occupied": m.get("outliers_gt1km_of_occupied"),
+        "wind_error_at_8km_ms": m.get("wind_error_at_8km_ms"),
+        "wind_rms_5_11km_ms": wind_rms(run / "iterations.csv"),
+        "inside_lt7km": m.get("inside_share_lt7km"),
+        "iteration_ms_p95": m.get("iteration_ms_p95"),
+        "run": str(run),
+    }
+
+
+def _pct(v: float | None) -> str:
+    return "—" if v is None else f"{100 * v:.1f} %"
+
+
+def _num(v: float | None, scale: float = 1.0, digits: int = 2) -> str:
+    return "—" if v is None else f"{v * scale:.{digits}f}"
+
+
+def table(rows: list[dict]) -> str:
+    lines = [
+        "| evolution | config | baseline | worst 1 km bin < 10 km | first inside km | "
+        "outliers > 1 km (of outside; of occupied) | wind error at 8 km | wind rms 5-11 km | "
+        "inside < 7 km |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        out = (f"{_pct(r['outliers_gt1km_of_outside'])}; "
+               f"{_num(r['outliers_gt1km_of_occupied'], 100)} %")
+        lines.append(
+            f"| {r['evolution']:g} | {r['config']} | {r['baseline_m']:.0f} m | "
+            f"{_pct(r['worst_bin_lt10km'])} | {_num(r['first_inside_m'], 1e-3, 1)} | {out} | "
+            f"{_num(r['wind_error_at_8km_ms'])} | {_num(r['wind_rms_5_11km_ms'])} | "
+            f"{_pct(r['inside_lt7km'])} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--levels", default="0,0.1,0.2,0.3", help="evolution levels, in [0, 1]")
+    ap.add_argument("--speed-kt", type=float, default=70.0)
+    ap.add_argument("--fps", type=float, default=2.5)
+    ap.add_argument("--baselines", default="200,50", help="metres")
+    ap.add_argument("--configs", default="flight", help="pipeline names or YAML paths")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args(argv)
+    levels = [float(v) for v in args.levels.split(",")]
+    baselines = [float(b) for b in args.baselines.split(",")]
+    configs = args.configs.split(",")
+    clips = {lv: render(args.out, args.speed_kt, lv, args.fps, args.workers) for lv in levels}
+    jobs = [(lv, c, b) for lv in levels for c in configs for b in baselines]
+    with ThreadPoolExecutor(args.workers) as pool:
+        futures = {pool.submit(run_one, clips[lv], c, b, args.out, args.threads): (lv, c, b)
+                   for lv, c, b in jobs}
+        for i, fut in enumerate(as_completed(futures), 1):
+            lv, c, b = futures[fut]
+            print(f"[{i}/{len(jobs)}] evolution {lv:g} {c} {b:.0f} m", flush=True)
+        runs = {job: fut.result() for fut, job in futures.items()}
+    rows = [result(runs[(lv, c, b)], lv, c, b) for lv, c, b in jobs]
+    md = table(rows)
+    note = (f"\n\npaper-approach-flightlike at {args.speed_kt:g} kt, {args.fps:g} fps, true masks, "
+            "the wind not given; worst bin over the 1 km bins of nearest-cloud distance below "
+            "10 km.\n")
+    (args.out / "bench_evolution.md").write_text(md + note, encoding="utf-8")
+    (args.out / "bench_evolution.json").write_text(json.dumps(rows, indent=2), encoding="utf-8")
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
