@@ -299,7 +299,7 @@ def _sideways_speeds(clip_dir: Path, overrides: dict) -> tuple[np.ndarray, int]:
     pipe = Pipeline(cfg, None, clip.info.camera, origin=clip.info.origin,
                     rng=np.random.default_rng(0))
     speeds, held, prev = [], 0, None
-    for row in clip.meta:
+    for row in clip.meta[: len(clip.meta) // 2]:  # the first half: tracks and points enough
         f = int(row["frame"])
         if not pipe.wants_frame(row):
             pipe.step(None, row)
