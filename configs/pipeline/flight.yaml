@@ -59,18 +59,18 @@ triangulation:
   # (bins 6-7 km +2 to +8); 250 kt 50 m bins 6-8 km 95.6-97.4 -> 98.3-99.1 %, 200 m 96.5 ->
   # 96.6 % (five bins at 100 %); clean 250 kt 200 m 95.6 -> 100 %, 50 m 99.3 -> 99.9 %.
   range_median_px: 40.0
+  range_median_min_points: 5
+  range_median_gate: 0.15
   # OFF (0): the drift gate. surface_drift_ms > 0 holds back points whose views' baseline
   # grew across their ray slower than surface_drift_ms / max_drift_range_error
   # (triangulation.cross_speeds: a surface sliding u m/s costs u / that speed of the range).
   # benchmarks/bench_evolution.py, 70 kt, true masks, 1 m/s and 10 % (10 m/s) against off:
   # outliers > 1 km 0-1.3 % of the outside cells at every evolution level (off: 0-23 %),
   # but the first inside cell up to 1.6 km later and the worst 1 km bin lower at evolution
-  # 0.2-0.3 (56-66 % against 70-80 %); at 250 kt it holds nothing (v sin θ > 10 m/s
-  # within 4.5 degrees of the focus of expansion).
+  # 0.2-0.3 (56-66 % against 70-80 %). At 250 kt the flight-like runs with the model come
+  # out identical (v sin θ reaches 10 m/s 4.5 degrees off the focus of expansion).
   surface_drift_ms: 0.0
   max_drift_range_error: 0.1
-  range_median_min_points: 5
-  range_median_gate: 0.15
 plausibility:
   max_reprojection_px: 10.0
   max_range_m: 20000.0
