@@ -11,7 +11,9 @@ away, a steadier reading of the same filter), and the inside share below 7 km.
 
 In straight flight a cloud surface that slides at ``u`` m/s under a feature moves its bearing
 as a range error of ``u / (v sin θ)`` would (``triangulation.cross_speeds``), so the same
-evolution costs a 70 kt aircraft 3.5 times the range error of a 250 kt one.
+evolution costs a 70 kt aircraft 3.5 times the range error of a 250 kt one. ``--weave`` flies
+the same clips with the heading swinging in coordinated turns (``sim.trajectory``), the
+manoeuvre that tells a slide from a range.
 
 Clips are reused from ``OUT/clips``; each 70 kt clip at 2.5 fps is about 1,050 frames (about
 4 minutes on 2 cores). Runs go ``--workers`` at a time with ``--threads`` each.
@@ -20,6 +22,7 @@ Examples:
     python benchmarks/bench_evolution.py --out bench-out/evo
     python benchmarks/bench_evolution.py --levels 0,0.3 --speed-kt 250 --out bench-out/evo250
     python benchmarks/bench_evolution.py --configs flight,my-flight.yaml --out bench-out/evo
+    python benchmarks/bench_evolution.py --levels 0.3 --weave 10,60 --out bench-out/evo-weave
 """
 
 from __future__ import annotations
@@ -40,14 +43,21 @@ SKYSENSE = [sys.executable, "-m", "skysense.cli"]
 SCENARIO = ROOT / "configs" / "scenarios" / "paper-approach-flightlike.yaml"
 
 
-def render(out: Path, speed_kt: float, level: float, fps: float, workers: int) -> Path:
-    """Render (or reuse) the flight-like clip with ``evolution: level``."""
-    clip = out / "clips" / f"clip{speed_kt:.0f}_evo{level:g}_fps{fps:g}"
+def render(
+    out: Path, speed_kt: float, level: float, fps: float, workers: int,
+    weave: tuple[float, float] | None = None,
+) -> Path:
+    """Render (or reuse) the flight-like clip with ``evolution: level`` (and a ``weave``:
+    amplitude in degrees, period in seconds)."""
+    tag = f"_weave{weave[0]:g}x{weave[1]:g}" if weave else ""
+    clip = out / "clips" / f"clip{speed_kt:.0f}_evo{level:g}{tag}_fps{fps:g}"
     if (clip / "meta.csv").is_file():
         return clip
     scen = yaml.safe_load(SCENARIO.read_text())
     scen["evolution"] = level
-    scen["name"] = f"{scen['name']}-evo{level:g}"
+    scen["name"] = f"{scen['name']}-evo{level:g}{tag}"
+    if weave:
+        scen["weave"] = {"amplitude_deg": weave[0], "period_s": weave[1]}
     path = clip.with_suffix(".yaml")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(scen, sort_keys=False))
@@ -143,13 +153,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fps", type=float, default=2.5)
     ap.add_argument("--baselines", default="200,50", help="metres")
     ap.add_argument("--configs", default="flight", help="pipeline names or YAML paths")
+    ap.add_argument("--weave", default=None, metavar="DEG,S",
+                    help="fly a weave: heading amplitude (deg) and period (s); default straight")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args(argv)
     levels = [float(v) for v in args.levels.split(",")]
     baselines = [float(b) for b in args.baselines.split(",")]
     configs = args.configs.split(",")
-    clips = {lv: render(args.out, args.speed_kt, lv, args.fps, args.workers) for lv in levels}
+    weave = tuple(float(v) for v in args.weave.split(",")) if args.weave else None
+    clips = {lv: render(args.out, args.speed_kt, lv, args.fps, args.workers, weave)
+             for lv in levels}
     jobs = [(lv, c, b) for lv in levels for c in configs for b in baselines]
     with ThreadPoolExecutor(args.workers) as pool:
         futures = {pool.submit(run_one, clips[lv], c, b, args.out, args.threads): (lv, c, b)
@@ -160,9 +174,10 @@ def main(argv: list[str] | None = None) -> int:
         runs = {job: fut.result() for fut, job in futures.items()}
     rows = [result(runs[(lv, c, b)], lv, c, b) for lv, c, b in jobs]
     md = table(rows)
-    note = (f"\n\npaper-approach-flightlike at {args.speed_kt:g} kt, {args.fps:g} fps, true masks, "
-            "the wind not given; worst bin over the 1 km bins of nearest-cloud distance below "
-            "10 km.\n")
+    path = f"weaving ±{weave[0]:g}° every {weave[1]:g} s" if weave else "straight"
+    note = (f"\n\npaper-approach-flightlike at {args.speed_kt:g} kt, {args.fps:g} fps, {path}, "
+            "true masks, the wind not given; worst bin over the 1 km bins of nearest-cloud "
+            "distance below 10 km.\n")
     (args.out / "bench_evolution.md").write_text(md + note, encoding="utf-8")
     (args.out / "bench_evolution.json").write_text(json.dumps(rows, indent=2), encoding="utf-8")
     print(md)

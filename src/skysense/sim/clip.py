@@ -87,8 +87,8 @@ def meta_rows(s: Scenario, times: np.ndarray) -> list[dict[str, float]]:
     rows = []
     for i, t in enumerate(times):
         stamp = t + s.time_offset_s
-        pos = s.position(stamp if jitter is None else stamp + jitter[i])
-        ang = np.array([0.0, s.pitch_deg, s.heading_deg])
+        when = stamp if jitter is None else stamp + jitter[i]
+        pos, ang = s.position(when), s.attitude_deg(when)
         if s.ins_noise.position_m > 0:
             pos = pos + rng.normal(0.0, s.ins_noise.position_m, 3)
         if s.ins_noise.attitude_deg > 0:
@@ -183,6 +183,8 @@ def _sim_block(s: Scenario, frames: int) -> dict:
     if s.cloud_motion_on:
         sim["wind_shear_ms_per_km"] = [float(v) for v in s.wind_shear_ms_per_km]
         sim["gusts"] = to_plain(s.gusts)
+    if s.weave.on:
+        sim["weave"] = to_plain(s.weave)
     return sim
 
 

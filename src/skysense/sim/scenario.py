@@ -1,7 +1,8 @@
 """Clip scenarios: the YAML schema, its validation, the flight path and the scenario's world.
 
 A scenario flies the camera in a straight line at constant speed and altitude from the NED
-origin (``origin`` is the start position) along ``heading_deg``. Clouds are placed relative to
+origin (``origin`` is the start position) along ``heading_deg``, or, with ``weave``, swinging
+its heading about it in coordinated turns (``sim.trajectory``). Clouds are placed relative to
 a reference point ``start_distance_m`` ahead of the start: ``offset_m`` = (ahead, right, up)
 of each truth box's centre from that point. The clip ends at ``end_distance_m`` (along-track
 distance still to go to the reference point) or, when that is null, at the first frame in
@@ -32,6 +33,7 @@ from skysense.core.errors import ConfigError
 from skysense.core.paths import config_path, known_configs
 from skysense.geometry import KNOT_MS, Camera, Pose, rot_z
 from skysense.sim.ins_errors import InsErrors
+from skysense.sim.trajectory import Weave, along_cross_m, bank_deg, heading_offset_deg
 from skysense.sim.wind import Gusts
 
 #: where scenarios named on the command line are looked up (after ./configs/scenarios)
@@ -125,6 +127,7 @@ class Scenario:
     wind_shear_ms_per_km: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gusts: Gusts = field(default_factory=Gusts)
     evolution: float = 0.0
+    weave: Weave = field(default_factory=Weave)
     channels: Literal[1, 3] = 3
     image_format: Literal["png", "jpg"] = "png"
     seed: int = 0
@@ -188,14 +191,25 @@ class Scenario:
 
     def position(self, t: np.ndarray | float) -> np.ndarray:
         """The aircraft's (and camera's) NED position at time(s) t, shape (..., 3)."""
-        ahead, _ = self.heading_vectors()
-        return np.asarray(t, dtype=float)[..., None] * self.speed_ms * ahead
+        ahead, right = self.heading_vectors()
+        if not self.weave.on:
+            return np.asarray(t, dtype=float)[..., None] * self.speed_ms * ahead
+        ac = along_cross_m(t, self.speed_ms, self.weave)
+        return ac[..., :1] * ahead + ac[..., 1:] * right
+
+    def attitude_deg(self, t: float) -> np.ndarray:
+        """(3,) the aircraft's true roll, pitch and yaw at time t, degrees."""
+        if not self.weave.on:
+            return np.array([0.0, self.pitch_deg, self.heading_deg])
+        roll = float(bank_deg(t, self.speed_ms, self.weave))
+        yaw = self.heading_deg + float(heading_offset_deg(t, self.weave))
+        return np.array([roll, self.pitch_deg, yaw])
 
     def pose(self, t: float) -> Pose:
         """The true camera pose at time t."""
-        return Pose.from_attitude(
-            self.position(t), 0.0, self.pitch_deg, self.heading_deg, 0.0, self.gimbal_tilt_deg, 0.0
-        )
+        roll, pitch, yaw = self.attitude_deg(t)
+        pos = self.position(t)
+        return Pose.from_attitude(pos, roll, pitch, yaw, 0.0, self.gimbal_tilt_deg, 0.0)
 
 
 def _check(cond: bool, msg: str) -> None:
@@ -250,6 +264,12 @@ def validate_scenario(s: Scenario) -> None:
         "ins_noise values must be >= 0",
     )
     _check(0 <= s.evolution <= 1, f"evolution must be in [0, 1], got {s.evolution}")
+    _check(
+        np.isfinite(s.weave.amplitude_deg) and 0 <= s.weave.amplitude_deg <= 45
+        and np.isfinite(s.weave.period_s) and s.weave.period_s >= 5,
+        f"weave: amplitude_deg must be in [0, 45] and period_s >= 5, got "
+        f"{s.weave.amplitude_deg} and {s.weave.period_s}",
+    )
     _validate_flight_errors(s)
     _check(abs(s.time_offset_s) < 60, f"time_offset_s must be within ±60 s, got {s.time_offset_s}")
     _check(-90 <= s.origin.lat <= 90 and -180 <= s.origin.lon <= 360, "origin lat/lon out of range")
@@ -366,7 +386,9 @@ def _frame_count(s: Scenario) -> int:
         float((ctr @ ahead) + np.linalg.norm(c.size_m) / 2)
         for c, ctr in zip(s.clouds, centers, strict=True)
     )
-    return int(np.ceil(max(reach, 0.0) / s.speed_ms * s.fps)) + 1
+    # a weave progresses along track at cos(amplitude) of the speed at worst
+    speed = s.speed_ms * np.cos(np.radians(s.weave.amplitude_deg))
+    return int(np.ceil(max(reach, 0.0) / speed * s.fps)) + 1
 
 
 def scenario_duration_bound(s: Scenario) -> float:

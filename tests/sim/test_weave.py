@@ -1,0 +1,58 @@
+"""The weaving flight path (sim.trajectory): a heading that swings in coordinated turns."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skysense.core.errors import ConfigError
+from skysense.sim import load_scenario, meta_rows
+from skysense.sim.trajectory import Weave, along_cross_m, bank_deg, heading_offset_deg
+
+WEAVE = Weave(amplitude_deg=10.0, period_s=60.0)
+
+
+def test_no_weave_is_the_straight_line() -> None:
+    t = np.array([-0.5, 0.0, 3.0, 100.0])
+    np.testing.assert_allclose(along_cross_m(t, 36.0, Weave()), np.stack([36.0 * t, 0 * t], 1))
+
+
+def test_bank_of_a_coordinated_turn_hand_worked() -> None:
+    # at t = 0 the heading turns fastest: 10° · 2π / 60 s = 0.018277 rad/s; at 36 m/s
+    # tan φ = 36 · 0.018277 / 9.80665 = 0.067094, φ = 3.838°; a quarter period on, no turn
+    assert bank_deg(0.0, 36.0, WEAVE) == pytest.approx(3.838, abs=1e-3)
+    assert bank_deg(15.0, 36.0, WEAVE) == pytest.approx(0.0, abs=1e-9)
+    assert bank_deg(30.0, 36.0, WEAVE) == pytest.approx(-3.838, abs=1e-3)
+    assert heading_offset_deg(15.0, WEAVE) == pytest.approx(10.0)
+
+
+def test_the_path_is_flown_at_the_ground_speed_along_the_heading() -> None:
+    s = load_scenario("paper-approach", speed_kt=70, weave={"amplitude_deg": 10, "period_s": 60})
+    t = np.arange(0.0, 120.0, 0.5)
+    dt = 1e-3
+    vel = (s.position(t + dt) - s.position(t - dt)) / (2 * dt)  # (T, 3) NED
+    np.testing.assert_allclose(np.linalg.norm(vel, axis=1), s.speed_ms, rtol=1e-4)
+    yaw = np.array([s.attitude_deg(tk)[2] for tk in t])
+    np.testing.assert_allclose(np.degrees(np.arctan2(vel[:, 1], vel[:, 0])), yaw, atol=0.01)
+    # one full period brings the cross-track offset back and loses along-track progress:
+    # the mean of cos(10° · sin) is J0(0.17453 rad) = 1 - x²/4 + x⁴/64 = 0.99240
+    end = s.position(60.0)
+    assert end[1] == pytest.approx(0.0, abs=0.05)
+    assert end[0] / (60.0 * s.speed_ms) == pytest.approx(0.99241, abs=1e-4)
+    # a stamp before t = 0 (a clock offset) follows the same path backwards
+    np.testing.assert_allclose(s.position(-2.0), [-s.position(2.0)[0], s.position(2.0)[1], 0.0])
+
+
+def test_the_metadata_carry_the_bank_and_the_swinging_heading() -> None:
+    s = load_scenario("paper-approach", speed_kt=70, weave={"amplitude_deg": 10, "period_s": 60})
+    rows = meta_rows(s, np.array([0.0, 15.0]))
+    # 70 kt is 36.011 m/s: tan φ = 36.011 · 0.018277 / 9.80665 = 0.067114, φ = 3.840°
+    assert rows[0]["roll"] == pytest.approx(3.840, abs=1e-3)
+    assert rows[1]["yaw"] == pytest.approx(10.0, abs=1e-6)
+    assert rows[1]["roll"] == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("weave", [{"amplitude_deg": 50}, {"amplitude_deg": 5, "period_s": 1}])
+def test_impossible_weaves_are_refused(weave: dict) -> None:
+    with pytest.raises(ConfigError, match="weave"):
+        load_scenario("paper-approach", weave=weave)
