@@ -377,17 +377,18 @@ def load_scenario(name_or_path: str | Path | dict, **overrides: object) -> Scena
 
 
 def _frame_count(s: Scenario) -> int:
-    """Frames to the end distance, or until the aircraft is past every box's far side."""
+    """Frames to the end distance, or until the aircraft is past every box's far side (with a
+    weave, at least that far: its along-track progress is bounded below, not integrated)."""
+    # a weave progresses along track at cos(amplitude) of the speed at worst
+    speed = s.speed_ms * np.cos(np.radians(s.weave.amplitude_deg))
     if s.end_distance_m is not None:
-        return int(np.floor((s.start_distance_m - s.end_distance_m) / s.speed_ms * s.fps)) + 1
+        return int(np.floor((s.start_distance_m - s.end_distance_m) / speed * s.fps)) + 1
     centers = s.box_centers()
     ahead, _ = s.heading_vectors()
     reach = max(
         float((ctr @ ahead) + np.linalg.norm(c.size_m) / 2)
         for c, ctr in zip(s.clouds, centers, strict=True)
     )
-    # a weave progresses along track at cos(amplitude) of the speed at worst
-    speed = s.speed_ms * np.cos(np.radians(s.weave.amplitude_deg))
     return int(np.ceil(max(reach, 0.0) / speed * s.fps)) + 1
 
 
