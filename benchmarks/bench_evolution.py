@@ -22,6 +22,8 @@ Examples:
     python benchmarks/bench_evolution.py --out bench-out/evo
     python benchmarks/bench_evolution.py --levels 0,0.3 --speed-kt 250 --out bench-out/evo250
     python benchmarks/bench_evolution.py --configs flight,my-flight.yaml --out bench-out/evo
+    python benchmarks/bench_evolution.py --out bench-out/evo \
+        --variant "flight-drift:triangulation.surface_drift_ms=1.0"
     python benchmarks/bench_evolution.py --levels 0.3 --weave 10,60 --out bench-out/evo-weave
 """
 
@@ -68,6 +70,30 @@ def render(
         check=True, stderr=subprocess.DEVNULL,
     )
     return clip
+
+
+def variant_config(out: Path, spec: str) -> str:
+    """Write a variant of flight.yaml to ``OUT/configs/NAME.yaml`` and return its path.
+
+    ``spec`` is ``NAME:key=value;key=value`` with dotted keys and YAML values, e.g.
+    ``flight-drift:triangulation.surface_drift_ms=1.0;triangulation.max_drift_range_error=0.1``.
+    """
+    name, _, sets = spec.partition(":")
+    if not name or not sets:
+        raise SystemExit(f"--variant {spec!r}: expected NAME:key=value;key=value")
+    cfg = yaml.safe_load((ROOT / "configs" / "pipeline" / "flight.yaml").read_text())
+    for item in sets.split(";"):
+        key, _, value = item.partition("=")
+        node = cfg
+        *parents, leaf = key.strip().split(".")
+        for k in parents:
+            node = node.setdefault(k, {})
+        node[leaf] = yaml.safe_load(value)
+    cfg["name"] = name
+    path = out / "configs" / f"{name}.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    return str(path)
 
 
 def wind_rms(iterations: Path, near_m: float = 5000.0, far_m: float = 11000.0) -> float | None:
@@ -153,6 +179,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fps", type=float, default=2.5)
     ap.add_argument("--baselines", default="200,50", help="metres")
     ap.add_argument("--configs", default="flight", help="pipeline names or YAML paths")
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME:K=V;K=V",
+                    help="also run flight.yaml with these settings (repeatable)")
     ap.add_argument("--weave", default=None, metavar="DEG,S",
                     help="fly a weave: heading amplitude (deg) and period (s); default straight")
     ap.add_argument("--workers", type=int, default=2)
@@ -160,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     levels = [float(v) for v in args.levels.split(",")]
     baselines = [float(b) for b in args.baselines.split(",")]
-    configs = args.configs.split(",")
+    configs = args.configs.split(",") + [variant_config(args.out, v) for v in args.variant]
     weave = tuple(float(v) for v in args.weave.split(",")) if args.weave else None
     clips = {lv: render(args.out, args.speed_kt, lv, args.fps, args.workers, weave)
              for lv in levels}
