@@ -63,7 +63,7 @@ def test_radar_colours_free_occluded_and_cloud() -> None:
     assert abs(grey[0] - grey[2]) < 10 and 200 < grey[0] < 240  # no free/occluded states: grey
 
 
-def _fake_run(root: Path, truth: bool) -> Path:
+def _fake_run(root: Path, truth: bool, wind: bool = False) -> Path:
     rng = np.random.default_rng(0)
     rows = []
     for i in range(30):
@@ -103,6 +103,9 @@ def _fake_run(root: Path, truth: bool) -> Path:
                     "outlier_gt_5000": 0,
                 }
             )
+        if wind:  # the estimate settles from 0 onto the true 3 m/s easterly drift
+            row.update({"wind_n_ms": 0.0, "wind_e_ms": 3.0 * min(i / 10, 1.0), "wind_d_ms": 0.0,
+                        "wind_sigma_ms": 5.0 / (1 + i), "true_wind_n": 0.0, "true_wind_e": 3.0})
         rows.append(row)
     write_text_atomic(root / "iterations.csv", iterations_csv_text(rows))
     write_text_atomic(root / "config.yaml", "name: test\n")
@@ -221,3 +224,22 @@ def test_report_rebuild_replaces_plots_and_page_together(tmp_path: Path) -> None
     assert (run / "grid.npz").stat().st_ino == grid_inode  # linked into the copy, not copied
     assert (run / "report.html").stat().st_ino != page_inode  # a new page, swapped in
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
+
+
+def test_a_run_with_a_wind_gets_the_wind_figure(tmp_path: Path) -> None:
+    """Only a run that removed a wind (given or estimated) draws figure W; it shows both
+    horizontal components against the true drift."""
+    from skysense.formats.run import read_iterations_csv
+    from skysense.report import build_report
+    from skysense.report.plots import wind_figure
+
+    run = _fake_run(tmp_path, True, wind=True)
+    text = build_report(run).read_text()
+    assert (run / "plots" / "figw_wind.png").is_file()
+    assert text.count("data:image/png;base64,") == 7 and "Figure W." in text
+    fig = wind_figure(read_iterations_csv(run / "iterations.csv"))
+    north, east = fig.axes
+    est, true = east.get_lines()
+    np.testing.assert_allclose(est.get_ydata()[[0, 5, 29]], [0.0, 1.5, 3.0])
+    np.testing.assert_allclose(true.get_ydata(), 3.0)
+    assert north.get_ylabel() == "north [m/s]"

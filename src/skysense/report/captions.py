@@ -42,6 +42,14 @@ CAPTIONS: dict[str, tuple[str, str]] = {
         "The 3D grid's occupied cells (coloured by probability) at the snapshot distances, with "
         "the truth boxes in red and the aircraft as a black triangle (east, north and height "
         "in km). Cells should fill the red boxes and little else."),
+    "figw_wind": (
+        "Figure W",
+        "skysense's own, not the paper's: the wind removed from the clouds' motion per sample "
+        "frame, north and east, and the true drift of the nearest cloud where the clip has it "
+        "(dashed). In straight flight the along-track "
+        "part cannot be seen and is held near the prior (calm air unless a wind is given); "
+        "the cross-track part should settle "
+        "within about 1 m/s of the dashed line before the clouds are 8 km away."),
 }
 
 

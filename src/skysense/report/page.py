@@ -111,6 +111,8 @@ def make_plots(run_dir: Path) -> list[Path]:
     figs.append(("fig09_losses", plots.losses_figure(rows)))
     figs.append(("fig10_inside_outside", plots.inside_outside_figure(rows)))
     figs.append(("fig12_outliers", plots.outliers_figure(rows)))
+    if plots.has_column(rows, "wind_n_ms"):  # a wind was removed: given or estimated
+        figs.append(("figw_wind", plots.wind_figure(rows)))
     if snaps:
         figs.append(
             (

@@ -3,7 +3,8 @@
 Figure 3a: the 2D grid as an aircraft-fixed polar display like a weather radar; figure 8:
 features and density over time; figure 9: losses per stage; figure 10: occupied cells inside
 and outside the truth against distance; figure 11: 3D snapshots with the truth boxes;
-figure 12: outlier distance bins. Every function takes plain arrays and returns a Figure.
+figure 12: outlier distance bins; and skysense's own wind figure (issue 12). Every function
+takes plain arrays and returns a Figure.
 """
 
 from __future__ import annotations
@@ -43,7 +44,8 @@ def _col(rows: Sequence[Mapping[str, float]], key: str) -> np.ndarray:
     return np.array([float(r.get(key, math.nan)) for r in rows], float)
 
 
-def _has(rows: Sequence[Mapping[str, float]], key: str) -> bool:
+def has_column(rows: Sequence[Mapping[str, float]], key: str) -> bool:
+    """Whether any iteration has a finite value in column ``key``."""
     return bool(rows) and np.isfinite(_col(rows, key)).any()
 
 
@@ -143,7 +145,7 @@ def losses_figure(rows: Sequence[Mapping[str, float]]) -> Figure:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     total = np.zeros(len(rows))
     for key, label, color in LOSS_COLUMNS:
-        if not _has(rows, key):
+        if not has_column(rows, key):
             continue
         v = np.nan_to_num(_col(rows, key))
         total += v
@@ -160,7 +162,7 @@ def losses_figure(rows: Sequence[Mapping[str, float]]) -> Figure:
 def inside_outside_figure(rows: Sequence[Mapping[str, float]]) -> Figure:
     """Occupied cells inside (solid) and outside (dashed) the truth against distance (figure 10)."""
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    if _has(rows, "dist_nearest_cloud_m"):
+    if has_column(rows, "dist_nearest_cloud_m"):
         d = _col(rows, "dist_nearest_cloud_m") / 1000.0
         ax.plot(d, _col(rows, "inside_cells"), color="tab:red", label="inside truth")
         ax.plot(
@@ -187,7 +189,7 @@ def inside_outside_figure(rows: Sequence[Mapping[str, float]]) -> Figure:
 def outliers_figure(rows: Sequence[Mapping[str, float]]) -> Figure:
     """Outside cells by distance to the nearest truth volume (paper figure 12)."""
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    if _has(rows, "dist_nearest_cloud_m"):
+    if has_column(rows, "dist_nearest_cloud_m"):
         d = _col(rows, "dist_nearest_cloud_m") / 1000.0
         ax.plot(
             d, _col(rows, "outside_cells"), color="tab:blue", linestyle="--", label="all outside"
@@ -209,6 +211,28 @@ def outliers_figure(rows: Sequence[Mapping[str, float]]) -> Figure:
     ax.set_xlabel("distance to the nearest cloud centre [km]")
     ax.set_ylabel("occupied cells outside the truth")
     ax.set_title("Outlier distances to the nearest truth volume")
+    fig.tight_layout()
+    return fig
+
+
+def wind_figure(rows: Sequence[Mapping[str, float]]) -> Figure:
+    """The wind removed per iteration (estimated or given) against the clouds' true drift
+    (skysense's own figure; issue 12): north and east, m/s. No uncertainty band: iterations.csv
+    keeps only the largest horizontal sigma, which in straight flight is the unobserved
+    along-track one and would misstate the cross-track axis."""
+    t = _col(rows, "t")
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for ax, axis, name in zip(axes, "ne", ("north", "east"), strict=True):
+        ax.plot(t, _col(rows, f"wind_{axis}_ms"), color="tab:blue",
+                label="removed (estimated or given)")
+        if has_column(rows, f"true_wind_{axis}"):
+            ax.plot(t, _col(rows, f"true_wind_{axis}"), color="black", linewidth=0.9,
+                    linestyle="--", label="true drift of the nearest cloud")
+        ax.set_ylabel(f"{name} [m/s]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[1].set_xlabel("time [s]")
+    fig.suptitle("Wind removed from the clouds' motion")
     fig.tight_layout()
     return fig
 
