@@ -30,9 +30,7 @@ Examples:
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -40,9 +38,14 @@ from pathlib import Path
 
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
-SKYSENSE = [sys.executable, "-m", "skysense.cli"]
-SCENARIO = ROOT / "configs" / "scenarios" / "paper-approach-flightlike.yaml"
+from skysense.core.config import to_plain
+from skysense.core.errors import ConfigError
+from skysense.formats.run import read_iterations_csv, read_metrics_json
+from skysense.inference.config import load_pipeline_config
+from skysense.metrics.estimation import wind_error_rms
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_pipeline import FLIGHT_SCENARIO, SKYSENSE, _f, render_scenario
 
 
 def render(
@@ -52,64 +55,35 @@ def render(
     """Render (or reuse) the flight-like clip with ``evolution: level`` (and a ``weave``:
     amplitude in degrees, period in seconds)."""
     tag = f"_weave{weave[0]:g}x{weave[1]:g}" if weave else ""
-    clip = out / "clips" / f"clip{speed_kt:.0f}_evo{level:g}{tag}_fps{fps:g}"
-    if (clip / "meta.csv").is_file():
-        return clip
-    scen = yaml.safe_load(SCENARIO.read_text())
+    scen = yaml.safe_load(FLIGHT_SCENARIO.read_text())
     scen["evolution"] = level
     scen["name"] = f"{scen['name']}-evo{level:g}{tag}"
     if weave:
         scen["weave"] = {"amplitude_deg": weave[0], "period_s": weave[1]}
-    path = clip.with_suffix(".yaml")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(scen, sort_keys=False))
-    print(f"render {clip.name}", flush=True)
-    subprocess.run(
-        [*SKYSENSE, "sim", "clip", "--scenario", str(path), "--speed-kt", str(speed_kt),
-         "--fps", str(fps), "--workers", str(workers), "--out", str(clip)],
-        check=True, stderr=subprocess.DEVNULL,
-    )
-    return clip
+    clip = out / "clips" / f"clip{speed_kt:.0f}_evo{level:g}{tag}_fps{fps:g}"
+    return render_scenario(scen, clip, speed_kt, fps, workers)
 
 
 def variant_config(out: Path, spec: str) -> str:
     """Write a variant of flight.yaml to ``OUT/configs/NAME.yaml`` and return its path.
 
     ``spec`` is ``NAME:key=value;key=value`` with dotted keys and YAML values, e.g.
-    ``flight-drift:triangulation.surface_drift_ms=1.0;triangulation.max_drift_range_error=0.1``.
+    ``flight-drift:triangulation.surface_drift_ms=1.0;triangulation.max_drift_range_error=0.1``;
+    the keys are checked as ``skysense run`` checks a config.
     """
     name, _, sets = spec.partition(":")
     if not name or not sets:
         raise SystemExit(f"--variant {spec!r}: expected NAME:key=value;key=value")
-    cfg = yaml.safe_load((ROOT / "configs" / "pipeline" / "flight.yaml").read_text())
-    for item in sets.split(";"):
-        key, _, value = item.partition("=")
-        node = cfg
-        *parents, leaf = key.strip().split(".")
-        for k in parents:
-            node = node.setdefault(k, {})
-        node[leaf] = yaml.safe_load(value)
-    cfg["name"] = name
+    overrides = {k.strip(): yaml.safe_load(v) for k, _, v in
+                 (item.partition("=") for item in sets.split(";"))}
+    try:
+        cfg = to_plain(load_pipeline_config("flight", {**overrides, "name": name}))
+    except ConfigError as exc:
+        raise SystemExit(f"--variant {spec!r}: {exc}") from None
     path = out / "configs" / f"{name}.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(cfg, sort_keys=False))
     return str(path)
-
-
-def wind_rms(iterations: Path, near_m: float = 5000.0, far_m: float = 11000.0) -> float | None:
-    """Root mean square horizontal wind error (m/s) while the nearest cloud is in [near, far]."""
-    errs = []
-    with iterations.open(newline="", encoding="utf-8") as f:
-        for r in csv.DictReader(f):
-            try:
-                d = float(r["dist_nearest_cloud_m"])
-                n, e, tn, te = (float(r[k]) for k in
-                                ("wind_n_ms", "wind_e_ms", "true_wind_n", "true_wind_e"))
-            except (KeyError, ValueError):
-                return None
-            if near_m <= d <= far_m and all(map(math.isfinite, (n, e, tn, te))):
-                errs.append((n - tn) ** 2 + (e - te) ** 2)
-    return math.sqrt(sum(errs) / len(errs)) if errs else None
 
 
 def run_one(clip: Path, config: str, baseline: float, out: Path, threads: int) -> Path:
@@ -127,7 +101,7 @@ def run_one(clip: Path, config: str, baseline: float, out: Path, threads: int) -
 
 
 def result(run: Path, level: float, config: str, baseline: float) -> dict:
-    m = json.loads((run / "metrics.json").read_text(encoding="utf-8"))
+    m = read_metrics_json(run / "metrics.json")
     return {
         "evolution": level,
         "config": Path(config).stem if config.endswith(".yaml") else config,
@@ -137,19 +111,11 @@ def result(run: Path, level: float, config: str, baseline: float) -> dict:
         "outliers_gt1km_of_outside": m.get("outliers_gt1km_share"),
         "outliers_gt1km_of_occupied": m.get("outliers_gt1km_of_occupied"),
         "wind_error_at_8km_ms": m.get("wind_error_at_8km_ms"),
-        "wind_rms_5_11km_ms": wind_rms(run / "iterations.csv"),
+        "wind_rms_5_11km_ms": wind_error_rms(read_iterations_csv(run / "iterations.csv")),
         "inside_lt7km": m.get("inside_share_lt7km"),
         "iteration_ms_p95": m.get("iteration_ms_p95"),
         "run": str(run),
     }
-
-
-def _pct(v: float | None) -> str:
-    return "—" if v is None else f"{100 * v:.1f} %"
-
-
-def _num(v: float | None, scale: float = 1.0, digits: int = 2) -> str:
-    return "—" if v is None else f"{v * scale:.{digits}f}"
 
 
 def table(rows: list[dict]) -> str:
@@ -160,13 +126,13 @@ def table(rows: list[dict]) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        out = (f"{_pct(r['outliers_gt1km_of_outside'])}; "
-               f"{_num(r['outliers_gt1km_of_occupied'], 100)} %")
+        out = (f"{_f(r['outliers_gt1km_of_outside'], pct=True)}; "
+               f"{_f(r['outliers_gt1km_of_occupied'], pct=True, digits=2)}")
         lines.append(
             f"| {r['evolution']:g} | {r['config']} | {r['baseline_m']:.0f} m | "
-            f"{_pct(r['worst_bin_lt10km'])} | {_num(r['first_inside_m'], 1e-3, 1)} | {out} | "
-            f"{_num(r['wind_error_at_8km_ms'])} | {_num(r['wind_rms_5_11km_ms'])} | "
-            f"{_pct(r['inside_lt7km'])} |"
+            f"{_f(r['worst_bin_lt10km'], pct=True)} | {_f(r['first_inside_m'], 1e-3)} | {out} | "
+            f"{_f(r['wind_error_at_8km_ms'], digits=2)} | "
+            f"{_f(r['wind_rms_5_11km_ms'], digits=2)} | {_f(r['inside_lt7km'], pct=True)} |"
         )
     return "\n".join(lines)
 

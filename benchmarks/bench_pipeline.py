@@ -106,41 +106,36 @@ def ablations() -> list[tuple[str, str, dict]]:
     return out
 
 
+def render_scenario(
+    scen: dict, clip: Path, speed_kt: float, fps: float, workers: int,
+    max_frames: int | None = None,
+) -> Path:
+    """Render (or reuse) a clip of the scenario mapping ``scen`` into ``clip`` with ``skysense
+    sim clip``; the scenario is written beside it as ``CLIP.yaml``."""
+    if (clip / "meta.csv").is_file():
+        return clip
+    scen_path = clip.parent / f"{clip.name}.yaml"  # not with_suffix: "fps2.5" has a dot
+    scen_path.parent.mkdir(parents=True, exist_ok=True)
+    scen_path.write_text(yaml.safe_dump(scen, sort_keys=False))
+    cmd = [*SKYSENSE, "sim", "clip", "--scenario", str(scen_path), "--speed-kt", str(speed_kt),
+           "--fps", str(fps), "--workers", str(workers), "--out", str(clip)]
+    if max_frames:
+        cmd += ["--max-frames", str(max_frames)]
+    print("render", clip.name, flush=True)
+    subprocess.run(cmd, check=True, stderr=subprocess.DEVNULL)
+    return clip
+
+
 def render(
     out: Path, speed_kt: float, kind: str, fps: float, max_frames: int | None, workers: int
 ) -> Path:
     """Render (or reuse) one paper-approach clip of a kind (``CLIP_KINDS``)."""
     name = f"clip{speed_kt:.0f}{'' if kind == 'clean' else '_' + kind}_fps{fps:g}"
-    clip = out / "clips" / name
-    if (clip / "meta.csv").is_file():
-        return clip
     scen = yaml.safe_load((FLIGHT_SCENARIO if kind == "flight" else SCENARIO).read_text())
     if kind == "noisy":
         scen["ins_noise"] = {"position_m": 1.0, "attitude_deg": 0.05}
         scen["time_offset_s"] = 0.05
-    scen_path = out / "clips" / f"{name}.yaml"
-    scen_path.parent.mkdir(parents=True, exist_ok=True)
-    scen_path.write_text(yaml.safe_dump(scen, sort_keys=False))
-    cmd = [
-        *SKYSENSE,
-        "sim",
-        "clip",
-        "--scenario",
-        str(scen_path),
-        "--speed-kt",
-        str(speed_kt),
-        "--fps",
-        str(fps),
-        "--workers",
-        str(workers),
-        "--out",
-        str(clip),
-    ]
-    if max_frames:
-        cmd += ["--max-frames", str(max_frames)]
-    print("render", name, flush=True)
-    subprocess.run(cmd, check=True, stderr=subprocess.DEVNULL)
-    return clip
+    return render_scenario(scen, out / "clips" / name, speed_kt, fps, workers, max_frames)
 
 
 def _baselines(text: str) -> list[dict]:

@@ -6,7 +6,12 @@ import math
 
 import pytest
 
-from skysense.metrics.estimation import estimation_summary, inside_share_by_km, wind_error_at
+from skysense.metrics.estimation import (
+    estimation_summary,
+    inside_share_by_km,
+    wind_error_at,
+    wind_error_rms,
+)
 
 
 def _row(d_m: float, inside: int, outside: int, **extra: float) -> dict:
@@ -48,6 +53,10 @@ def test_wind_error_is_read_on_the_first_frame_inside_8_km() -> None:
         _row(7000, 1, 0, wind_n_ms=0.0, wind_e_ms=3.0, true_wind_n=0.0, true_wind_e=3.0),
     ]
     assert wind_error_at(rows, 8000.0) == pytest.approx(1.25)  # hypot(0.75, 1.0)
+    # over 5-11 km: errors 3, 1.25 and 0 -> sqrt((9 + 1.5625 + 0) / 3) = 1.8764
+    assert wind_error_rms(rows) == pytest.approx(1.8764, abs=1e-4)
+    assert wind_error_rms(rows, 7500.0, 8500.0) == pytest.approx(1.25)
+    assert wind_error_rms(rows, 100.0, 200.0) is None
 
 
 def test_wind_error_is_undefined_without_an_estimate_or_truth() -> None:

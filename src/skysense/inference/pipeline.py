@@ -316,15 +316,14 @@ class Pipeline:
             c["lost_implausible"] += int(res.implausible.sum())
             keep = res.keep
             emit = keep.copy()
-            if cfg.triangulation.min_angle_deg > 0 and keep.any():
-                ang = triangulation_angles(
-                    np.stack([p.C for p in poses]), np.where(keep[:, None], X_ned, 0.0)
-                )
-                held = keep & (ang < cfg.triangulation.min_angle_deg)
+            centres = np.stack([p.C for p in poses])
+            if tri.min_angle_deg > 0 and keep.any():
+                ang = triangulation_angles(centres, np.where(keep[:, None], X_ned, 0.0))
+                held = keep & (ang < tri.min_angle_deg)
                 c["held_angle"] += int(held.sum())
                 emit &= ~held
             if tri.surface_drift_ms > 0 and emit.any():
-                speed = cross_speeds(np.stack([p.C for p in poses]), np.asarray(tr.times),
+                speed = cross_speeds(centres, np.asarray(tr.times),
                                      np.where(emit[:, None], X_ned, 0.0))
                 held = emit & (tri.surface_drift_ms > tri.max_drift_range_error * speed)
                 c["held_drift"] += int(held.sum())

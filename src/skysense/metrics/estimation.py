@@ -96,6 +96,15 @@ def inside_share_by_km(
     return out
 
 
+def _horizontal_wind_error(row: Mapping[str, float]) -> float | None:
+    """|estimated − true| horizontal wind of one iteration (m/s); None where either is missing."""
+    vals = [float(row.get(k, math.nan)) for k in
+            ("wind_n_ms", "wind_e_ms", "true_wind_n", "true_wind_e")]
+    if not all(math.isfinite(v) for v in vals):
+        return None
+    return float(math.hypot(vals[0] - vals[2], vals[1] - vals[3]))
+
+
 def wind_error_at(
     rows: Sequence[Mapping[str, float]], distance_m: float = 8000.0
 ) -> float | None:
@@ -108,12 +117,21 @@ def wind_error_at(
     for r in rows:
         d = float(r.get("dist_nearest_cloud_m", math.nan))
         if math.isfinite(d) and d <= distance_m:
-            vals = [float(r.get(k, math.nan)) for k in
-                    ("wind_n_ms", "wind_e_ms", "true_wind_n", "true_wind_e")]
-            if not all(math.isfinite(v) for v in vals):
-                return None
-            return float(math.hypot(vals[0] - vals[2], vals[1] - vals[3]))
+            return _horizontal_wind_error(r)
     return None
+
+
+def wind_error_rms(
+    rows: Sequence[Mapping[str, float]], near_m: float = 5000.0, far_m: float = 11000.0
+) -> float | None:
+    """Root mean square of the same error over the frames whose nearest cloud is within
+    [near_m, far_m]: a steadier reading of the filter than one frame's (None without any)."""
+    errs = [
+        e for r in rows
+        if near_m <= float(r.get("dist_nearest_cloud_m", math.nan)) <= far_m
+        and (e := _horizontal_wind_error(r)) is not None
+    ]
+    return math.sqrt(sum(e * e for e in errs) / len(errs)) if errs else None
 
 
 def estimation_summary(

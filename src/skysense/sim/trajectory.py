@@ -6,11 +6,12 @@ slides under a feature from a range error, nor the along-track wind from a depth
 grows across each ray, which is what separates them (in bearings-only tracking, the observer's
 manoeuvre). The weave lets ``skysense sim clip`` measure how much that buys.
 
-The heading offset is ``ψ(t) = A sin(2π t / P)``; the aircraft flies at constant ground speed
-``v`` along it, so its along- and cross-track distances are the integrals of ``v cos ψ`` and
-``v sin ψ``. Those have no closed form (Bessel series), so they are integrated numerically on
-a fine grid here: no library offers a weave. The bank is that of a coordinated turn,
-``tan φ = v ψ̇ / g``.
+The heading offset is ``ψ(t) = A sin(ω t)`` with ``ω = 2π / P``; the aircraft flies at constant
+ground speed ``v`` along it, so its along- and cross-track distances are the integrals of
+``v cos ψ`` and ``v sin ψ``. The Jacobi–Anger expansion gives both as Bessel series,
+``cos(A sin θ) = J0(A) + 2 Σ J2k(A) cos 2kθ`` and ``sin(A sin θ) = 2 Σ J2k+1(A) sin (2k+1)θ``,
+integrated term by term here with ``scipy.special.jv`` (for A ≤ 45° the terms beyond
+the 16th are below 1e-15). The bank is that of a coordinated turn, ``tan φ = v ψ̇ / g``.
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ import numpy as np
 
 #: standard gravity, m/s²
 G_MS2 = 9.80665
-#: integration step, s (the path's error is below a millimetre over 10 minutes)
-_STEP_S = 0.02
+#: Bessel orders kept in the series (J_n(π/4) < 1e-15 beyond)
+_ORDERS = 16
 
 
 @dataclass(frozen=True)
@@ -55,18 +56,15 @@ def bank_deg(t: np.ndarray | float, speed_ms: float, weave: Weave) -> np.ndarray
 
 
 def along_cross_m(t: np.ndarray | float, speed_ms: float, weave: Weave) -> np.ndarray:
-    """Along- and cross-track distance (..., 2) in metres flown by time(s) t from t = 0.
+    """Along- and cross-track distance (..., 2) in metres flown by time(s) t from t = 0
+    (negative t: before it)."""
+    from scipy.special import jv  # scipy comes with scikit-learn
 
-    ``ψ`` is odd in t, so the along-track distance is odd and the cross-track one even; the
-    grid covers ``[0, max |t|]`` and negative times (a stamp offset) follow by symmetry.
-    """
-    t = np.asarray(t, float)
-    a = np.abs(t)
-    top = float(a.max()) if a.size else 0.0
-    grid = np.arange(0.0, top + 2 * _STEP_S, _STEP_S)
-    psi = np.radians(heading_offset_deg(grid, weave))
-    step = np.diff(grid)
-    along = np.concatenate([[0.0], np.cumsum(0.5 * step * (np.cos(psi[1:]) + np.cos(psi[:-1])))])
-    cross = np.concatenate([[0.0], np.cumsum(0.5 * step * (np.sin(psi[1:]) + np.sin(psi[:-1])))])
-    out = np.stack([np.sign(t) * np.interp(a, grid, along), np.interp(a, grid, cross)], axis=-1)
-    return speed_ms * out
+    t = np.asarray(t, float)[..., None]
+    w = 2.0 * np.pi / weave.period_s
+    a = np.radians(weave.amplitude_deg)
+    even = 2.0 * np.arange(1, _ORDERS // 2 + 1)  # 2, 4, ...
+    odd = even - 1.0  # 1, 3, ...
+    along = jv(0, a) * t[..., 0] + np.sum(2 * jv(even, a) * np.sin(even * w * t) / (even * w), -1)
+    cross = np.sum(2 * jv(odd, a) * (1 - np.cos(odd * w * t)) / (odd * w), -1)
+    return speed_ms * np.stack([along, cross], axis=-1)
