@@ -9,6 +9,16 @@ import click
 from skysense.commands._common import progress
 from skysense.commands.bags import export_bag_cmd, import_bag_cmd
 
+_VALUE_RANGE = click.IntRange(0, 65535)
+_cloud_value = click.option(
+    "--cloud-value", type=_VALUE_RANGE, default=None,
+    help="Mask value that is cloud (default: nonzero), for a dataset without yaml.",
+)
+_ignore_value = click.option(
+    "--ignore-value", type=_VALUE_RANGE, default=None,
+    help="Mask value that counts in no metric, for a dataset without yaml.",
+)
+
 
 @click.group("data")
 def data() -> None:
@@ -17,7 +27,9 @@ def data() -> None:
     \b
     Layouts: MLAD-C (a dataset yaml with train/ and val/, each with images/, labels/,
     masks/), full_hd_mladc / MLSD-C pair folders (images/ + masks/), COCO instance JSON
-    (annotations/instances_{train,val}.json beside images/), and clips.
+    (annotations/instances_{train,val}.json beside images/), the sky photograph sets as
+    published (SWIMSEG, SWINSEG, SWINySEG: images/ + GTmaps/ + metadata.csv; HYTA:
+    images/ + 2GT/), and clips.
     Flight recordings (ROS bags) become clips with import-bag, and clips bags with export-bag.
 
     \b
@@ -28,6 +40,7 @@ def data() -> None:
       skysense data convert synth --out synth_coco --to coco
       skysense data convert synth_coco --out synth_back --to masks
       skysense data split MLSD-C --out mlsdc_split --val-frac 0.3 --seed 0
+      skysense data split swimseg --out swimseg_by_day --group-by Date --link
       skysense data augment synth --out synth_aug --copies 2
       skysense data import-bag flight.bag --out clip-flight
     """
@@ -36,7 +49,9 @@ def data() -> None:
 @data.command("check")
 @click.argument("path", type=click.Path(path_type=Path))
 @click.option("--workers", default=4, show_default=True, help="Image decoding threads.")
-def check(path: Path, workers: int) -> None:
+@_cloud_value
+@_ignore_value
+def check(path: Path, workers: int, cloud_value: int | None, ignore_value: int | None) -> None:
     """Check a dataset (folder or yaml) or a clip; list every problem, one per line.
 
     Exits 1 when anything is wrong, 0 with a summary (images, instances, cloud pixel
@@ -46,6 +61,8 @@ def check(path: Path, workers: int) -> None:
     Examples:
       skysense data check MLAD-C/augmented_mladc/mladc.yaml
       skysense data check full_hd_mladc
+      skysense data check swimseg
+      skysense data check fisheye_pairs --ignore-value 128
       skysense data check clip250
     """
     from skysense.datasets.check import inspect_dataset
@@ -61,6 +78,8 @@ def check(path: Path, workers: int) -> None:
             path,
             progress=lambda it, total: progress(it, total=total, desc="check", unit="img"),
             workers=workers,
+            cloud_value=cloud_value,
+            ignore_value=ignore_value,
         )
         problems, summary = report.problems, report.summary_lines()
     for p in problems:
@@ -85,7 +104,17 @@ def check(path: Path, workers: int) -> None:
 )
 @click.option("--val-frac", default=0.3, show_default=True, help="Split of a pair-folder source.")
 @click.option("--seed", default=0, show_default=True, help="Split seed of a pair-folder source.")
-def convert(src: Path, out: Path, to: str, val_frac: float, seed: int) -> None:
+@_cloud_value
+@_ignore_value
+def convert(
+    src: Path,
+    out: Path,
+    to: str,
+    val_frac: float,
+    seed: int,
+    cloud_value: int | None,
+    ignore_value: int | None,
+) -> None:
     """Convert a dataset between layouts, or export COCO instance JSON.
 
     \b
@@ -102,6 +131,8 @@ def convert(src: Path, out: Path, to: str, val_frac: float, seed: int) -> None:
         val_frac=val_frac,
         seed=seed,
         progress=lambda it, total, desc: progress(it, total=total, desc=desc, unit="img"),
+        cloud_value=cloud_value,
+        ignore_value=ignore_value,
     )
     click.echo(f"wrote {out}")
 
@@ -112,25 +143,57 @@ def convert(src: Path, out: Path, to: str, val_frac: float, seed: int) -> None:
 @click.option("--val-frac", default=0.3, show_default=True, help="Validation share.")
 @click.option("--seed", default=0, show_default=True, help="Split seed.")
 @click.option("--link", is_flag=True, help="Symlink the files instead of copying them.")
-def split(src: Path, out: Path, val_frac: float, seed: int, link: bool) -> None:
+@click.option(
+    "--group-by",
+    "group_by",
+    default=None,
+    help="Comma-separated metadata.csv columns (e.g. Date): a group never straddles train and "
+    "val. Groups are permuted by --seed and taken whole into val until it holds "
+    "round(n * val-frac) images.",
+)
+@_cloud_value
+@_ignore_value
+def split(
+    src: Path,
+    out: Path,
+    val_frac: float,
+    seed: int,
+    link: bool,
+    group_by: str | None,
+    cloud_value: int | None,
+    ignore_value: int | None,
+) -> None:
     """Write a deterministic train/val split (default 70:30) as a new dataset.
 
     \b
     Examples:
       skysense data split full_hd_mladc --out full_hd_split
       skysense data split full_hd_mladc --out fhd_80_20 --val-frac 0.2 --seed 1 --link
+      skysense data split swimseg --out swimseg_by_day --group-by Date --val-frac 0.3 --seed 0
     """
     from skysense.datasets.split import split_dataset
 
-    split_dataset(
+    columns = None
+    if group_by is not None:
+        columns = [c.strip() for c in group_by.split(",") if c.strip()]
+        if not columns:
+            raise click.BadParameter("name at least one metadata.csv column",
+                                     param_hint="--group-by")
+    out_path = split_dataset(
         src,
         out,
         val_frac=val_frac,
         seed=seed,
         link=link,
         progress=lambda it, total, desc: progress(it, total=total, desc=desc, unit="img"),
+        group_by=columns,
+        cloud_value=cloud_value,
+        ignore_value=ignore_value,
     )
-    click.echo(f"wrote {out}")
+    n_train = sum(1 for _ in (out_path / "train" / "images").iterdir())
+    n_val = sum(1 for _ in (out_path / "val" / "images").iterdir())
+    share = n_val / (n_train + n_val) if n_train + n_val else 0.0
+    click.echo(f"wrote {out}: train {n_train}, val {n_val} ({share:.1%} val)")
 
 
 @data.command("augment")

@@ -20,7 +20,8 @@ from skysense.datasets.convert import convert_dataset
 from skysense.datasets.dsyaml import DatasetYaml, parse_dataset_yaml, read_dataset_yaml
 from skysense.datasets.labels import LabelError, LabelInstance, parse_labels, scan_labels
 from skysense.datasets.layout import resolve_layout, split_indices
-from skysense.datasets.loader import SegmentationDataset, load_sample, open_dataset
+from skysense.datasets.loader import SegmentationDataset, load_sample, mask_values, open_dataset
+from skysense.datasets.metadata import Metadata, parse_metadata, read_metadata
 from skysense.datasets.polygons import (
     denormalize_polygon,
     mask_to_instances,
@@ -30,10 +31,10 @@ from skysense.datasets.polygons import (
     polygons_to_mask,
 )
 from skysense.datasets.sample import Sample
-from skysense.datasets.split import split_dataset
+from skysense.datasets.split import group_split_indices, split_dataset
 from skysense.datasets.toy import make_toy_dataset, make_toy_sample
 from skysense.datasets.writers import label_lines, write_dataset_yaml, write_image, write_sample
-from skysense.formats.images import read_image, read_mask
+from skysense.formats.images import read_image, read_mask, read_mask_values
 
 _LAZY = {"Augmenter": "skysense.datasets.augment", "build_augmenter": "skysense.datasets.augment",
          "augment_dataset": "skysense.datasets.augment"}
@@ -56,6 +57,7 @@ __all__ = [
     "DatasetYaml",
     "LabelError",
     "LabelInstance",
+    "Metadata",
     "Problem",
     "Sample",
     "SegmentationDataset",
@@ -67,6 +69,7 @@ __all__ = [
     "convert_dataset",
     "denormalize_polygon",
     "first_problems",
+    "group_split_indices",
     "inspect_dataset",
     "label_lines",
     "load_augment_config",
@@ -75,15 +78,19 @@ __all__ = [
     "make_toy_sample",
     "mask_to_instances",
     "mask_to_polygons",
+    "mask_values",
     "normalize_polygon",
     "open_dataset",
     "parse_dataset_yaml",
     "parse_labels",
+    "parse_metadata",
     "polygon_to_mask",
     "polygons_to_mask",
     "read_dataset_yaml",
     "read_image",
     "read_mask",
+    "read_mask_values",
+    "read_metadata",
     "resolve_layout",
     "scan_labels",
     "split_dataset",

@@ -182,7 +182,7 @@ def augment_dataset(
         raise ConfigError(f"copies must be >= 1, got {copies}")
     layout = resolve_layout(src)
     augmenter = build_augmenter(cfg)
-    by_split = split_entries(layout) if layout.kind != "pairs" else {"all": layout.entries("all")}
+    by_split = split_entries(layout) if not layout.unsplit else {"all": layout.entries("all")}
     names = layout.names
     out = Path(out)
     with staged_output(out) as tmp:
@@ -212,6 +212,6 @@ def augment_dataset(
                         aug.cloud_mask,
                         entry.image.suffix.lower(),
                     )
-        if layout.kind != "pairs":
+        if not layout.unsplit:
             write_dataset_yaml(tmp, list(names), channels=channels or layout.channels or 3)
     return out

@@ -7,7 +7,10 @@ image, polygons with an odd coordinate count or fewer than three points, coordin
 [0, 1] beyond ``COORD_TOLERANCE``, class ids not in ``names``, zero-area polygons, yaml
 entries that do not exist, and duplicate stems within a folder (``a.png`` next to ``a.jpg``:
 which one is labelled?). Same stems in train and val are not flagged: several tools number
-each split from zero.
+each split from zero. Photograph sets (``gtmaps``): a GT map without its image, an image
+without its GT map, a map of the wrong size; a ``metadata.csv`` that does not parse or has a
+row naming no image. Mask values (``cloud_value`` / ``ignore_value``) that the masks cannot
+hold (a JPEG mask, 300 in an 8-bit mask) are problems too.
 
 Images are decoded in a small thread pool (OpenCV releases the GIL), so checking MLAD-C
 takes about a minute on two cores.
@@ -25,9 +28,9 @@ from skysense.core.errors import DataError
 from skysense.core.problems import Problem
 from skysense.datasets.labels import read_label_text, scan_labels
 from skysense.datasets.layout import Entry, Layout, Source, resolve_layout
-from skysense.datasets.loader import coco_instances
+from skysense.datasets.loader import coco_instances, mask_values
 from skysense.datasets.polygons import denormalize_polygon, mask_to_instances, polygons_to_mask
-from skysense.formats.images import read_image, read_mask
+from skysense.formats.images import read_image, read_mask_values
 
 
 @dataclass
@@ -39,6 +42,7 @@ class CheckReport:
         images: images checked.
         instances: instances (label polygons, or mask components where there is no label).
         cloud_px, total_px: cloud and total pixels (for the cloud pixel fraction).
+        ignored_px: pixels of the ``ignore_value`` (cloud_px does not count them).
         sizes: ``"WxH"`` -> image count.
         channels: channel count -> image count.
         splits: split -> image count.
@@ -50,6 +54,7 @@ class CheckReport:
     instances: int = 0
     cloud_px: int = 0
     total_px: int = 0
+    ignored_px: int = 0
     sizes: Counter = field(default_factory=Counter)
     channels: Counter = field(default_factory=Counter)
     splits: Counter = field(default_factory=Counter)
@@ -67,9 +72,12 @@ class CheckReport:
         more = f" and {len(self.sizes) - 5} more" if len(self.sizes) > 5 else ""
         chans = ", ".join(f"{c}-channel ({n})" for c, n in sorted(self.channels.items()))
         splits = ", ".join(f"{s} {n}" for s, n in self.splits.items())
+        ignored = (f"; ignored pixel fraction: {self.ignored_px / self.total_px:.3f}"
+                   if self.ignored_px and self.total_px else "")
         return [
             f"layout: {self.kind}; images: {self.images} ({splits})",
-            f"instances: {self.instances}; cloud pixel fraction: {self.cloud_fraction:.3f}",
+            f"instances: {self.instances}; cloud pixel fraction: {self.cloud_fraction:.3f}"
+            f"{ignored}",
             f"sizes: {sizes}{more}; {chans}",
         ] + [f"note: {n}" for n in self.notes]
 
@@ -81,11 +89,15 @@ class _EntryResult:
     channels: int | None = None
     instances: int = 0
     cloud_px: int = 0
+    ignored_px: int = 0
 
 
 def _pairing_problems(entry: Entry, src: Source) -> list[Problem]:
     if entry.coco is not None:
         return []
+    if entry.mask is None and src.mask_suffix and src.mask_dir is not None:
+        return [Problem(entry.image, f"image without GT map: no "
+                        f"{entry.stem}{src.mask_suffix}.* in {src.mask_dir}")]
     if entry.label is None and entry.mask is None:
         return [Problem(entry.image, "image without label or mask")]
     if entry.label is None and src.label_dir is not None:
@@ -95,10 +107,12 @@ def _pairing_problems(entry: Entry, src: Source) -> list[Problem]:
     return []
 
 
-def _read_checked_mask(entry: Entry, size: tuple[int, int] | None, res: _EntryResult):
-    """The entry's mask, or None (unreadable, or of another size than its image)."""
+def _read_checked_mask(
+    entry: Entry, size: tuple[int, int] | None, res: _EntryResult, values: tuple
+):
+    """The entry's (cloud, ignore) maps, or None (unreadable, or not at its image's size)."""
     try:
-        mask = read_mask(entry.mask)
+        mask, ignore = read_mask_values(entry.mask, *values)
     except DataError as exc:
         res.problems.append(Problem(entry.mask, exc.message))
         return None
@@ -111,10 +125,12 @@ def _read_checked_mask(entry: Entry, size: tuple[int, int] | None, res: _EntryRe
             )
         )
         return None
+    if ignore is not None:
+        res.ignored_px = int(ignore.sum())
     return mask
 
 
-def _check_entry(entry: Entry, src: Source, num_classes: int) -> _EntryResult:
+def _check_entry(entry: Entry, src: Source, num_classes: int, values: tuple) -> _EntryResult:
     res = _EntryResult([])
     try:
         img = read_image(entry.image)
@@ -138,7 +154,7 @@ def _check_entry(entry: Entry, src: Source, num_classes: int) -> _EntryResult:
             res.instances, res.cloud_px = len(masks), int(masks.any(axis=0).sum())
         except DataError as exc:
             res.problems.append(Problem(exc.path or entry.image, exc.message))
-    mask = _read_checked_mask(entry, res.size, res) if entry.mask is not None else None
+    mask = _read_checked_mask(entry, res.size, res, values) if entry.mask is not None else None
     if mask is not None:
         res.cloud_px = int(mask.sum())
         if entry.label is None:
@@ -154,14 +170,20 @@ def _structure_problems(layout: Layout) -> list[Problem]:
         for kept, dup in src.duplicates:
             problems.append(Problem(dup, f"duplicate stem '{kept.stem}' (also {kept.name})"))
         problems.extend(Problem(p, "label without image") for p in src.orphan_labels)
-        problems.extend(Problem(p, "mask without image") for p in src.orphan_masks)
+        what = "GT map" if src.mask_suffix else "mask"
+        problems.extend(Problem(p, f"{what} without image") for p in src.orphan_masks)
         if not src.entries:
             problems.append(Problem(src.where, f"{src.split}: no images"))
     return problems
 
 
 def inspect_dataset(
-    path: str | Path, progress: Callable | None = None, workers: int = 4
+    path: str | Path,
+    progress: Callable | None = None,
+    workers: int = 4,
+    *,
+    cloud_value: int | None = None,
+    ignore_value: int | None = None,
 ) -> CheckReport:
     """Check a dataset and gather its summary.
 
@@ -169,6 +191,7 @@ def inspect_dataset(
         path: anything ``open_dataset`` accepts.
         progress: optional wrapper ``progress(iterable, total=...)`` (a progress bar).
         workers: decoding threads.
+        cloud_value, ignore_value: mask values for a layout without yaml (as open_dataset).
 
     Returns:
         The report; ``report.problems`` is empty when the dataset is fine.
@@ -176,6 +199,7 @@ def inspect_dataset(
     report = CheckReport()
     try:
         layout = resolve_layout(path)
+        values = mask_values(layout, cloud_value, ignore_value)
     except DataError as exc:
         report.problems.append(Problem(exc.path or Path(path), exc.message))
         return report
@@ -183,7 +207,9 @@ def inspect_dataset(
     report.problems.extend(_structure_problems(layout))
     jobs = [(e, s) for s in layout.sources for e in s.entries]
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        results = pool.map(lambda job: _check_entry(job[0], job[1], len(layout.names)), jobs)
+        results = pool.map(
+            lambda job: _check_entry(job[0], job[1], len(layout.names), values), jobs
+        )
         if progress is not None:
             results = progress(results, total=len(jobs))
         for (entry, _), res in zip(jobs, results, strict=True):
@@ -192,6 +218,7 @@ def inspect_dataset(
             report.splits[entry.split] += 1
             report.instances += res.instances
             report.cloud_px += res.cloud_px
+            report.ignored_px += res.ignored_px
             if res.size is not None:
                 report.sizes[f"{res.size[0]}x{res.size[1]}"] += 1
                 report.channels[res.channels] += 1

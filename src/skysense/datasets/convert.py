@@ -11,6 +11,12 @@ component (instances that touch in a binary mask merge: a binary mask cannot tel
 apart, so keep instances apart if they must survive a round trip through masks).
 COCO export holds one RLE mask per instance (pycocotools ``mask.encode``), category ids
 ``class + 1`` (COCO reserves 0), and ``file_name`` relative to ``SPLIT/images``.
+
+Mask values: the source's ``cloud_value`` / ``ignore_value`` (its yaml's, or passed for a
+layout without yaml) decide what is cloud. ``--to masks`` keeps the ignored pixels, written
+as ``IGNORE_OUT`` (128) with ``ignore_value: 128`` in the new dataset.yaml; YOLO labels and
+COCO polygons cannot hold an ignore region, so those outputs lose it (its pixels are sky
+there). A ``metadata.csv`` at the source's root is copied to the output's root.
 """
 
 from __future__ import annotations
@@ -24,9 +30,11 @@ import numpy as np
 
 from skysense.core.errors import DataError
 from skysense.datasets.layout import Entry, Layout, resolve_layout, split_indices
-from skysense.datasets.loader import load_sample
+from skysense.datasets.loader import load_sample, mask_values
+from skysense.datasets.metadata import METADATA_NAME
 from skysense.datasets.sample import Sample
 from skysense.datasets.writers import (
+    IGNORE_OUT,
     binary_mask_image,
     label_lines,
     staged_output,
@@ -40,7 +48,7 @@ TARGETS = ("yolo", "masks", "coco")
 
 def split_entries(layout: Layout, val_frac: float = 0.3, seed: int = 0) -> dict[str, list[Entry]]:
     """The source's entries by output split (pair folders split as open_dataset does)."""
-    if layout.kind == "pairs":
+    if layout.unsplit:
         everything = layout.entries("all")
         is_val = split_indices(len(everything), val_frac, seed)
         return {
@@ -109,6 +117,8 @@ def convert_dataset(
     val_frac: float = 0.3,
     seed: int = 0,
     progress: Callable | None = None,
+    cloud_value: int | None = None,
+    ignore_value: int | None = None,
 ) -> Path:
     """Convert a dataset to another layout.
 
@@ -119,17 +129,19 @@ def convert_dataset(
             (``SPLIT/images`` + ``annotations/instances_SPLIT.json``).
         val_frac, seed: the split of a pair-folder source.
         progress: optional ``progress(iterable, total=..., desc=...)`` wrapper.
+        cloud_value, ignore_value: the source's mask values, for a layout without yaml.
 
     Returns:
         ``out``.
 
     Raises:
         DataError: an unknown target, an unreadable source file, duplicate stems, ``out``
-            exists. Nothing is left behind on error.
+            exists, bad mask values. Nothing is left behind on error.
     """
     if to not in TARGETS:
         raise DataError(f"--to must be one of {', '.join(TARGETS)}, got {to!r}")
     layout = resolve_layout(src)
+    cloud_value, ignore_value = mask_values(layout, cloud_value, ignore_value)
     splits = split_entries(layout, val_frac, seed)
     names = layout.names
     out = Path(out)
@@ -151,7 +163,8 @@ def convert_dataset(
                 ],
             }
             for entry in items:
-                sample = load_sample(entry, len(names))
+                sample = load_sample(entry, len(names), cloud_value=cloud_value,
+                                     ignore_value=ignore_value)
                 image_dst = tmp / split / "images" / entry.image.name
                 image_dst.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(entry.image, image_dst)
@@ -163,7 +176,7 @@ def convert_dataset(
                 elif to == "masks":
                     write_image(
                         tmp / split / "masks" / f"{entry.stem}.png",
-                        binary_mask_image(sample.cloud_mask),
+                        binary_mask_image(sample.cloud_mask, sample.ignore),
                     )
                 else:
                     image, anns = _coco_records(
@@ -176,5 +189,9 @@ def convert_dataset(
                 ann.parent.mkdir(parents=True, exist_ok=True)
                 ann.write_text(json.dumps(coco), encoding="utf-8")
         if to != "coco":
-            write_dataset_yaml(tmp, list(names), channels=channels)
+            keep_ignore = to == "masks" and ignore_value is not None
+            write_dataset_yaml(tmp, list(names), channels=channels,
+                               ignore_value=IGNORE_OUT if keep_ignore else None)
+        if (layout.root / METADATA_NAME).is_file():
+            shutil.copyfile(layout.root / METADATA_NAME, tmp / METADATA_NAME)
     return out

@@ -3,7 +3,9 @@
 Keys used: ``path`` (the dataset root; relative to the yaml's folder, or absolute),
 ``train`` / ``val`` / ``test`` (a folder, a ``.txt`` list of images, or a list of those,
 relative to ``path``), ``names`` (a list of strings or a mapping ``0..n-1 -> string``),
-``nc`` (optional, must equal the number of names), ``channels`` (optional, 1 or 3). Other
+``nc`` (optional, must equal the number of names), ``channels`` (optional, 1 or 3),
+``cloud_value`` and ``ignore_value`` (optional mask values, integers 0..65535 and not equal:
+which value is cloud, instead of "nonzero is cloud", and which counts in no metric). Other
 keys (``download`` ...) are ignored, as Ultralytics does, unless they look like a misspelt
 key of ours (``trian:``): that is an error with "did you mean", since a misspelt split
 would otherwise be silently empty.
@@ -27,7 +29,9 @@ from skysense.core.yamlsafe import safe_load_bounded
 #: the yaml names looked for at a dataset root, in this order.
 YAML_NAMES = ("mladc.yaml", "dataset.yaml", "data.yaml")
 SPLIT_KEYS = ("train", "val", "test")
-KNOWN_KEYS = ("path", *SPLIT_KEYS, "names", "nc", "channels")
+MASK_VALUE_KEYS = ("cloud_value", "ignore_value")
+KNOWN_KEYS = ("path", *SPLIT_KEYS, "names", "nc", "channels", *MASK_VALUE_KEYS)
+MAX_MASK_VALUE = 65535  #: a 16-bit mask's largest value
 _NOT_DATASET_YAMLS = ("clip.yaml", "truth.yaml")
 
 
@@ -43,6 +47,8 @@ class DatasetYaml:
         names: the class names, index = class id.
         channels: the declared channel count, or None.
         notes: remarks for the user (fallbacks taken).
+        cloud_value: the mask value that is cloud (None: nonzero is cloud).
+        ignore_value: the mask value that counts in no metric (None: none).
     """
 
     file: Path
@@ -51,6 +57,8 @@ class DatasetYaml:
     names: tuple[str, ...]
     channels: int | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    cloud_value: int | None = None
+    ignore_value: int | None = None
 
 
 def find_dataset_yaml(root: Path) -> Path | None:
@@ -134,6 +142,29 @@ def _resolve_entries(
     return out
 
 
+def check_mask_values(
+    cloud_value: object, ignore_value: object, path: Path | None = None
+) -> tuple[int | None, int | None]:
+    """Validate ``cloud_value`` / ``ignore_value`` (from a yaml, or passed by a caller).
+
+    Returns:
+        The two values (None where not given).
+
+    Raises:
+        DataError: a value that is not an integer in 0..65535, or both equal (a pixel cannot
+            be cloud and ignored); the message names the key, and ``path`` when given.
+    """
+    for key, v in zip(MASK_VALUE_KEYS, (cloud_value, ignore_value), strict=True):
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_MASK_VALUE:
+            raise DataError(f"{key} must be an integer in 0..{MAX_MASK_VALUE}, got {v!r:.40}", path)
+    if cloud_value is not None and cloud_value == ignore_value:
+        raise DataError(f"cloud_value and ignore_value are both {cloud_value}; a pixel cannot "
+                        "be cloud and ignored", path)
+    return cloud_value, ignore_value  # type: ignore[return-value]
+
+
 def _misspelt_keys(data: dict, path: Path) -> None:
     """Refuse a key that is not ours but close to one of ours (a typo, not a foreign key)."""
     for key in data:
@@ -148,8 +179,9 @@ def parse_dataset_yaml(text: str, path: str | Path) -> DatasetYaml:
     """Parse dataset-yaml text (see the module docstring).
 
     Raises:
-        DataError: invalid YAML, not a mapping, bad names/nc/channels/split entries, or no
-            ``train`` / ``val`` entry at all; the message names the key and the file.
+        DataError: invalid YAML, not a mapping, bad names/nc/channels/cloud_value/ignore_value
+            or split entries, or no ``train`` / ``val`` entry at all; the message names the
+            key and the file.
     """
     path = Path(path)
     try:
@@ -179,6 +211,9 @@ def parse_dataset_yaml(text: str, path: str | Path) -> DatasetYaml:
         isinstance(channels, bool) or not isinstance(channels, int) or channels not in (1, 3)
     ):
         raise DataError(f"channels must be 1 or 3, got {channels!r:.40}", path)
+    cloud_value, ignore_value = check_mask_values(
+        data.get("cloud_value"), data.get("ignore_value"), path
+    )
     notes: list[str] = []
     splits = {k: _resolve_entries(data.get(k), k, root, yaml_dir, path, notes) for k in SPLIT_KEYS}
     if not splits["train"] and not splits["val"]:
@@ -190,6 +225,8 @@ def parse_dataset_yaml(text: str, path: str | Path) -> DatasetYaml:
         names=names,
         channels=channels,
         notes=tuple(dict.fromkeys(notes)),
+        cloud_value=cloud_value,
+        ignore_value=ignore_value,
     )
 
 

@@ -4,6 +4,13 @@ Opening lists files only; each ``dataset[i]`` reads one image and its label or m
 memory stays flat however long a dataset is iterated. Instances come from the label file
 when there is one (masks by polygon filling), otherwise from the mask file (instances are
 its 8-connected components of at least ``min_area`` px, polygons by contour tracing).
+
+Mask values (DESIGN.md): ``cloud_value`` says which mask value is cloud (default: nonzero)
+and ``ignore_value`` which counts in no metric. They come from the dataset yaml, or, for a
+layout without one (a pair folder, a published photograph set), from ``open_dataset``'s
+arguments. With ``ignore_value`` each Sample carries ``ignore``, and ignored pixels are in
+no instance: instances are traced from the cloud pixels that are not ignored (and cut out
+of label-filled masks, where the entry has a mask beside its label).
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import numpy as np
 
 from skysense.core.errors import DataError
 from skysense.datasets import coco
+from skysense.datasets.dsyaml import check_mask_values
 from skysense.datasets.labels import read_label_file
 from skysense.datasets.layout import Entry, Layout, resolve_layout, split_indices
 from skysense.datasets.polygons import (
@@ -25,9 +33,36 @@ from skysense.datasets.polygons import (
     polygon_to_mask,
 )
 from skysense.datasets.sample import Sample
-from skysense.formats.images import read_image, read_mask
+from skysense.formats.images import read_image, read_mask_values
 
 SPLITS = ("train", "val", "all")
+
+
+def _read_sized_mask(
+    entry: Entry, size: tuple[int, int], cloud_value: int | None, ignore_value: int | None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The entry's (cloud, ignore) maps, refused when not at its image's (H, W)."""
+    cloud, ignore = read_mask_values(entry.mask, cloud_value, ignore_value)
+    if cloud.shape != size:
+        raise DataError(
+            f"mask is {cloud.shape[1]}x{cloud.shape[0]} but its image {entry.image.name} is "
+            f"{size[1]}x{size[0]}",
+            entry.mask,
+        )
+    return cloud, ignore
+
+
+def _label_instances(
+    entry: Entry, num_classes: int | None, h: int, w: int
+) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+    insts = read_label_file(entry.label, num_classes)
+    polygons = [denormalize_polygon(i.points, w, h) for i in insts]
+    masks = (
+        np.stack([polygon_to_mask(p, h, w) for p in polygons])
+        if polygons
+        else np.zeros((0, h, w), bool)
+    )
+    return masks, polygons, np.array([i.cls for i in insts], dtype=np.int64)
 
 
 def load_sample(
@@ -36,37 +71,44 @@ def load_sample(
     channels: int | None = None,
     min_area: float = 16.0,
     epsilon_px: float = 0.0,
+    *,
+    cloud_value: int | None = None,
+    ignore_value: int | None = None,
 ) -> Sample:
     """Read one entry into a Sample (see the module docstring for where instances come from).
 
+    Args:
+        entry: the files of one image.
+        num_classes: class ids must be below it (None: unchecked).
+        channels: 1 or 3 to convert the image to; None keeps the file's.
+        min_area: minimum instance area (px²) when instances are traced from a mask.
+        epsilon_px: polygon simplification (px) when tracing.
+        cloud_value: the mask value that is cloud (None: nonzero).
+        ignore_value: the mask value that counts in no metric; sets ``Sample.ignore``.
+
     Raises:
         DataError: an unreadable image, label or mask; a mask of another size than its
-            image; an image with neither label nor mask.
+            image; an image with neither label nor mask; a named value on a JPEG mask.
     """
     image = read_image(entry.image, channels)
     h, w = image.shape[:2]
+    cloud = ignore = None
+    if entry.mask is not None and (entry.label is None or ignore_value is not None):
+        cloud, ignore = _read_sized_mask(entry, (h, w), cloud_value, ignore_value)
     if entry.label is not None:
-        insts = read_label_file(entry.label, num_classes)
-        polygons = [denormalize_polygon(i.points, w, h) for i in insts]
-        masks = (
-            np.stack([polygon_to_mask(p, h, w) for p in polygons])
-            if polygons
-            else np.zeros((0, h, w), bool)
-        )
-        classes = np.array([i.cls for i in insts], dtype=np.int64)
-    elif entry.mask is not None:
-        m = read_mask(entry.mask)
-        if m.shape != (h, w):
-            raise DataError(
-                f"mask is {m.shape[1]}x{m.shape[0]} but its image {entry.image.name} is {w}x{h}",
-                entry.mask,
-            )
-        masks, polygons = mask_to_instances(m, min_area, epsilon_px)
+        masks, polygons, classes = _label_instances(entry, num_classes, h, w)
+        if ignore is not None:
+            masks &= ~ignore
+    elif cloud is not None:
+        masks, polygons = mask_to_instances(cloud, min_area, epsilon_px)
         classes = np.zeros(len(polygons), dtype=np.int64)
     elif entry.coco is not None:
         masks, classes, polygons = coco_instances(entry, (h, w), epsilon_px)
     else:
         raise DataError("image has neither a label file nor a mask", entry.image)
+    extra: dict = {"stem": entry.stem, "split": entry.split}
+    if entry.meta is not None:
+        extra["meta"] = dict(entry.meta)
     return Sample(
         image=image,
         masks=masks,
@@ -75,8 +117,30 @@ def load_sample(
         path=entry.image,
         mask_path=entry.mask,
         label_path=entry.label,
-        extra={"stem": entry.stem, "split": entry.split},
+        extra=extra,
+        ignore=ignore,
     )
+
+
+def mask_values(
+    layout: Layout, cloud_value: int | None = None, ignore_value: int | None = None
+) -> tuple[int | None, int | None]:
+    """The mask values in force: the yaml's, else those passed (for a layout without yaml).
+
+    Raises:
+        DataError: a bad value (see ``dsyaml.check_mask_values``), or a value passed that
+            the dataset yaml contradicts (naming the yaml).
+    """
+    check_mask_values(cloud_value, ignore_value)
+    where = layout.yaml.file if layout.yaml is not None else None
+    out = []
+    pairs = (("cloud_value", cloud_value, layout.cloud_value),
+             ("ignore_value", ignore_value, layout.ignore_value))
+    for key, given, declared in pairs:
+        if given is not None and declared is not None and given != declared:
+            raise DataError(f"{key} is {declared} here, but {key}={given} was passed", where)
+        out.append(declared if declared is not None else given)
+    return check_mask_values(out[0], out[1], where)
 
 
 def coco_instances(
@@ -108,6 +172,7 @@ class SegmentationDataset(Sequence[Sample]):
         entries: the files behind each index.
         layout: what the path held (kind, notes), for tools that care.
         min_area: minimum instance area in px² when instances come from masks.
+        cloud_value, ignore_value: the mask values in force (see the module docstring).
     """
 
     def __init__(
@@ -119,6 +184,8 @@ class SegmentationDataset(Sequence[Sample]):
         layout: Layout | None = None,
         min_area: float = 16.0,
         epsilon_px: float = 0.0,
+        cloud_value: int | None = None,
+        ignore_value: int | None = None,
     ) -> None:
         self.entries = list(entries)
         self.names = list(names)
@@ -126,6 +193,7 @@ class SegmentationDataset(Sequence[Sample]):
         self.layout = layout
         self.min_area = float(min_area)
         self.epsilon_px = float(epsilon_px)
+        self.cloud_value, self.ignore_value = check_mask_values(cloud_value, ignore_value)
         self._channels = channels
 
     @property
@@ -161,9 +229,12 @@ class SegmentationDataset(Sequence[Sample]):
                 self.layout,
                 self.min_area,
                 self.epsilon_px,
+                self.cloud_value,
+                self.ignore_value,
             )
         entry = self.entries[index]
-        return load_sample(entry, len(self.names), self.channels, self.min_area, self.epsilon_px)
+        return load_sample(entry, len(self.names), self.channels, self.min_area, self.epsilon_px,
+                           cloud_value=self.cloud_value, ignore_value=self.ignore_value)
 
     def __iter__(self) -> Iterator[Sample]:
         for i in range(len(self)):
@@ -180,30 +251,44 @@ def open_dataset(
     val_frac: float = 0.3,
     seed: int = 0,
     min_area: float = 16.0,
+    cloud_value: int | None = None,
+    ignore_value: int | None = None,
 ) -> SegmentationDataset:
     """Open a dataset lazily.
 
     Args:
-        path: a dataset yaml, a folder holding one, a folder with ``train/``/``val/``, or a
-            pair folder (``images/`` + ``masks/``/``labels/``, e.g. ``full_hd_mladc``).
-        split: ``"train"``, ``"val"`` or ``"all"``. Pair folders have no split on disk:
-            they are split on the fly, ``val_frac`` to validation, by ``seed`` (the paper's
-            70:30 by default; ``skysense data split`` writes the same split).
+        path: a dataset yaml, a folder holding one, a folder with ``train/``/``val/``, a
+            pair folder (``images/`` + ``masks/``/``labels/``, e.g. ``full_hd_mladc``), or a
+            published photograph set (``images/`` + ``GTmaps/``: SWIMSEG, SWINSEG,
+            SWINySEG; ``images/`` + ``2GT/``: HYTA).
+        split: ``"train"``, ``"val"`` or ``"all"``. Pair folders and photograph sets have
+            no split on disk: they are split on the fly, ``val_frac`` to validation, by
+            ``seed`` (the paper's 70:30 by default; ``skysense data split`` writes the same
+            split).
         val_frac: validation share for pair folders.
         seed: split seed for pair folders.
-        min_area: minimum instance area (px²) when instances are traced from masks.
+        min_area: minimum instance area (px²) when instances are traced from masks (specks
+            below it are in no instance; 1 keeps every cloud pixel).
+        cloud_value: the mask value that is cloud, for a layout without a dataset yaml
+            (None: the yaml's, else nonzero is cloud).
+        ignore_value: the mask value that counts in no metric, likewise.
 
     Raises:
-        DataError: see ``resolve_layout``; an unknown split.
+        DataError: see ``resolve_layout``; an unknown split; a bad or contradicted
+            ``cloud_value`` / ``ignore_value``.
 
     Example:
         >>> ds = open_dataset("MLAD-C/augmented_mladc/mladc.yaml", "val")  # doctest: +SKIP
         >>> sample = ds[0]; sample.masks.shape  # doctest: +SKIP
+        >>> swimseg = open_dataset("swimseg", "all")  # doctest: +SKIP
+        >>> swimseg[0].extra["meta"]["Date"]  # doctest: +SKIP
+        '20131023'
     """
     if split not in SPLITS:
         raise DataError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
     layout = resolve_layout(path)
-    if layout.kind == "pairs":
+    values = mask_values(layout, cloud_value, ignore_value)
+    if layout.unsplit:
         everything = layout.entries("all")
         if split == "all":
             entries = everything
@@ -213,5 +298,6 @@ def open_dataset(
     else:
         entries = layout.entries(split)
     return SegmentationDataset(
-        entries, layout.names, layout.root, layout.channels, layout, min_area=min_area
+        entries, layout.names, layout.root, layout.channels, layout, min_area=min_area,
+        cloud_value=values[0], ignore_value=values[1],
     )

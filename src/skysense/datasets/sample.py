@@ -20,6 +20,9 @@ class Sample:
         path: the image file it came from (None for generated samples).
         mask_path: the mask file, where there is one.
         label_path: the label file, where there is one.
+        extra: loader facts (``stem``, ``split``, and ``meta``, the image's metadata.csv row).
+        ignore: (H, W) bool, pixels that count in no metric (the dataset's ``ignore_value``),
+            or None. No instance covers them. Augmentation does not carry it.
     """
 
     image: np.ndarray
@@ -30,6 +33,7 @@ class Sample:
     mask_path: Path | None = None
     label_path: Path | None = None
     extra: dict = field(default_factory=dict)
+    ignore: np.ndarray | None = None
 
     @property
     def height(self) -> int:

@@ -15,6 +15,8 @@ from skysense.core.files import staged_folder, write_text_atomic
 from skysense.datasets.polygons import normalize_polygon
 
 SPLITS = ("train", "val")
+#: the value ignored pixels get in masks skysense writes (with ``ignore_value: 128``).
+IGNORE_OUT = 128
 
 
 def label_lines(
@@ -29,9 +31,16 @@ def label_lines(
     return lines
 
 
-def binary_mask_image(mask: np.ndarray) -> np.ndarray:
-    """A mask as the 8-bit 0/255 image the layout stores (nonzero input = cloud)."""
-    return ((np.asarray(mask) != 0) * 255).astype(np.uint8)
+def binary_mask_image(mask: np.ndarray, ignore: np.ndarray | None = None) -> np.ndarray:
+    """A mask as the 8-bit 0/255 image the layout stores (nonzero input = cloud).
+
+    With ``ignore`` ((H, W) bool), those pixels become ``IGNORE_OUT`` (write
+    ``ignore_value: IGNORE_OUT`` in the dataset yaml beside it).
+    """
+    out = ((np.asarray(mask) != 0) * 255).astype(np.uint8)
+    if ignore is not None:
+        out[np.asarray(ignore, bool)] = IGNORE_OUT
+    return out
 
 
 def write_label_file(path: Path, lines: Sequence[str]) -> None:
@@ -93,9 +102,16 @@ def write_sample(
 
 
 def write_dataset_yaml(
-    root: Path, names: Sequence[str], filename: str = "dataset.yaml", channels: int = 3
+    root: Path,
+    names: Sequence[str],
+    filename: str = "dataset.yaml",
+    channels: int = 3,
+    *,
+    cloud_value: int | None = None,
+    ignore_value: int | None = None,
 ) -> Path:
-    """Write the Ultralytics dataset yaml (``train``, ``val``, ``names``, ``channels``).
+    """Write the Ultralytics dataset yaml (``train``, ``val``, ``names``, ``channels``, and
+    ``cloud_value`` / ``ignore_value`` where given; Ultralytics ignores those two).
 
     No ``path``: Ultralytics then takes the yaml's own folder as the root (skysense does too),
     so the dataset trains from any working directory and can be moved as a whole. (``path: .``
@@ -107,6 +123,9 @@ def write_dataset_yaml(
         "names": {i: n for i, n in enumerate(names)},
         "channels": int(channels),
     }
+    for key, v in (("cloud_value", cloud_value), ("ignore_value", ignore_value)):
+        if v is not None:
+            data[key] = int(v)
     p = Path(root) / filename
     write_text_atomic(p, yaml.safe_dump(data, sort_keys=False))
     return p

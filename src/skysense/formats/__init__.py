@@ -16,7 +16,7 @@ from skysense.formats.clip import (
     write_clip_header,
     write_text_atomic,
 )
-from skysense.formats.images import probe_image, read_image, read_mask
+from skysense.formats.images import probe_image, read_image, read_mask, read_mask_values
 from skysense.formats.segmentation import Segmentation
 
 __all__ = [
@@ -35,6 +35,7 @@ __all__ = [
     "read_clip",
     "read_image",
     "read_mask",
+    "read_mask_values",
     "read_meta_csv",
     "write_clip_header",
     "write_text_atomic",

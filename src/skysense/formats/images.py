@@ -10,7 +10,12 @@ all rely on):
 - masks: nonzero = cloud (DESIGN.md), so 0/255 and 0/1 masks read the same; a 16-bit mask
   works the same way; a colour mask is cloud where any colour channel is nonzero (an alpha
   channel is ignored: an opaque alpha would make every pixel cloud); a JPEG mask is
-  thresholded at half range because lossy compression leaves small nonzero noise.
+  thresholded at half range because lossy compression leaves small nonzero noise (HYTA's
+  JPEG ground truths read right this way).
+- named mask values (:func:`read_mask_values`): a dataset may say which value is cloud
+  (``cloud_value``) and which counts in no metric (``ignore_value``, e.g. the area outside a
+  fisheye lens circle). Those are exact values, so they need a lossless mask: a JPEG mask
+  with either is refused rather than guessed at.
 - a missing file, a broken symlink, a zero-byte file, a file OpenCV cannot decode, a PNG
   without its ``IEND`` chunk or a JPEG without its end-of-image marker (truncated downloads:
   OpenCV would decode those to a grey bottom half with only a warning) is a DataError naming
@@ -118,15 +123,64 @@ def read_mask(path: str | os.PathLike) -> np.ndarray:
     Raises:
         DataError: missing, empty, truncated, undecodable or floating-point mask file.
     """
+    return read_mask_values(path)[0]
+
+
+def read_mask_values(
+    path: str | os.PathLike, cloud_value: int | None = None, ignore_value: int | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Read a mask as cloud and ignore maps, with the dataset's named values.
+
+    Args:
+        path: the mask file.
+        cloud_value: the value that is cloud; None: nonzero is cloud (DESIGN.md).
+        ignore_value: the value that counts in no metric; None: nothing is ignored.
+
+    Returns:
+        ``(cloud, ignore)``: (H, W) bool each; ``ignore`` is None without ``ignore_value``.
+        No pixel is both: an ignored pixel is not cloud, even where it is nonzero.
+
+    Raises:
+        DataError: what :func:`read_mask` refuses; a named value on a JPEG mask; a value
+            the mask's bit depth cannot hold (300 in an 8-bit mask).
+    """
     path = Path(path)
     m = _decode(path)
     if m.dtype not in (np.uint8, np.uint16):
         raise DataError(f"{m.dtype} mask: expected an 8- or 16-bit integer image", path)
     if m.ndim == 3:
         m = m[:, :, :3].max(axis=2)
-    if path.suffix.lower() in (".jpg", ".jpeg"):
-        return m >= (128 if m.dtype == np.uint8 else 32768)
-    return m != 0
+    named = {k: v for k, v in (("cloud_value", cloud_value), ("ignore_value", ignore_value))
+             if v is not None}
+    lossy = path.suffix.lower() in (".jpg", ".jpeg")
+    if named and lossy:
+        raise DataError(f"{', '.join(named)} needs a lossless mask: JPEG compression blurs "
+                        "exact values; store the masks as PNG", path)
+    top = int(np.iinfo(m.dtype).max)
+    for key, v in named.items():
+        if v > top:
+            raise DataError(f"{key} is {v} but this mask is {8 * m.itemsize}-bit "
+                            f"(values 0..{top})", path)
+    return mask_classes(m, cloud_value, ignore_value, lossy)
+
+
+def mask_classes(
+    raw: np.ndarray, cloud_value: int | None, ignore_value: int | None, lossy: bool = False
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Cloud and ignore maps of a decoded (H, W) integer mask (the rule of read_mask_values).
+
+    ``lossy`` (a JPEG mask without named values) thresholds cloud at half range.
+    """
+    ignore = None if ignore_value is None else raw == ignore_value
+    if cloud_value is not None:
+        cloud = raw == cloud_value
+    elif lossy:
+        cloud = raw >= (128 if raw.dtype == np.uint8 else 32768)
+    else:
+        cloud = raw != 0
+    if ignore is not None:
+        cloud &= ~ignore
+    return cloud, ignore
 
 
 # ----------------------------------------------------------------------------------------------

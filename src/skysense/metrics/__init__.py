@@ -13,7 +13,7 @@ from skysense.metrics.estimation import (
     outlier_bins,
 )
 from skysense.metrics.matching import box_iou, mask_iou, masks_to_boxes, match_predictions
-from skysense.metrics.segmentation import SegmentationEvaluator, pixel_scores
+from skysense.metrics.segmentation import SegmentationEvaluator, pixel_counts, pixel_scores
 
 __all__ = [
     "AREA_RANGES",
@@ -34,5 +34,6 @@ __all__ = [
     "match_predictions",
     "nearest_centre_distance",
     "outlier_bins",
+    "pixel_counts",
     "pixel_scores",
 ]

@@ -17,7 +17,10 @@ Differences from Ultralytics' validator, on purpose:
 * Pixel metrics (not in Ultralytics; the paper's text defines precision and recall on pixels)
   pool TP / FP / FN of the union cloud mask over the dataset, with the instances whose score
   reaches ``pixel_conf`` (0.25, the predict default), because the union of every detection at
-  the mAP confidence (0.001) is not a mask anyone would use.
+  the mAP confidence (0.001) is not a mask anyone would use. Where the ground truth has an
+  ``ignore`` map (a dataset's ``ignore_value``, e.g. outside a fisheye lens circle), those
+  pixels count in no pixel TP, FP or FN (:func:`pixel_counts`); the instance metrics do not
+  use it (the loader already keeps ignored pixels out of every ground-truth instance).
 """
 
 from __future__ import annotations
@@ -33,7 +36,11 @@ from skysense.metrics.matching import box_iou, mask_iou, masks_to_boxes, match_p
 
 
 class GroundTruth(Protocol):
-    """What ``process`` needs of a sample (``skysense.datasets.Sample`` has it)."""
+    """What ``process`` needs of a sample (``skysense.datasets.Sample`` has it).
+
+    An optional ``ignore`` attribute ((H, W) bool, or None) is read with ``getattr``, so
+    objects without one still fit.
+    """
 
     masks: np.ndarray  # (M, H, W) bool
     classes: np.ndarray  # (M,) int
@@ -53,6 +60,40 @@ def _ratio(num: int, den: int, all_empty: bool) -> float:
     if den > 0:
         return float(num) / float(den)
     return 1.0 if all_empty else 0.0
+
+
+def pixel_counts(
+    pred_mask: np.ndarray, true_mask: np.ndarray, ignore: np.ndarray | None = None
+) -> tuple[int, int, int]:
+    """Pixel TP, FP and FN of one image's cloud masks, leaving out the ignored pixels.
+
+    Pure and per image, so a benchmark can score images one by one and pool the counts
+    (``pixel_scores``), as the evaluator does.
+
+    Args:
+        pred_mask: (H, W) bool, predicted cloud.
+        true_mask: (H, W) bool, ground-truth cloud.
+        ignore: (H, W) bool, pixels that count in none of the three; None: none.
+
+    Returns:
+        ``(tp, fp, fn)`` pixel counts.
+
+    Raises:
+        ShapeError: the masks differ in shape, or are not 2-D.
+    """
+    pred = np.asarray(pred_mask, bool)
+    true = np.asarray(true_mask, bool)
+    if true.ndim != 2:
+        raise ShapeError("true_mask", true.shape, ["H", "W"])
+    if pred.shape != true.shape:
+        raise ShapeError("pred_mask", pred.shape, list(true.shape))
+    if ignore is not None:
+        keep = ~np.asarray(ignore, bool)
+        if keep.shape != true.shape:
+            raise ShapeError("ignore", keep.shape, list(true.shape))
+        pred, true = pred & keep, true & keep
+    tp = int(np.count_nonzero(pred & true))
+    return tp, int(np.count_nonzero(pred)) - tp, int(np.count_nonzero(true)) - tp
 
 
 def pixel_scores(tp: int, fp: int, fn: int) -> dict[str, float]:
@@ -111,13 +152,14 @@ class SegmentationEvaluator:
         """Match one image's predictions to its ground truth and keep the per-detection flags.
 
         Args:
-            gt: the labelled sample: ``masks`` (M, H, W) bool, ``classes`` (M,).
+            gt: the labelled sample: ``masks`` (M, H, W) bool, ``classes`` (M,), and
+                optionally ``ignore`` (H, W) bool: pixels left out of the pixel counts.
             pred: the segmenter's output for that image: ``boxes`` (N, 4) xyxy pixels, ``scores``,
                 ``classes``, ``masks`` (N, H, W) bool at the same size as the ground truth.
 
         Raises:
-            ShapeError: the prediction's masks are not at the ground truth's image size, or the
-                arrays disagree in length.
+            ShapeError: the prediction's masks (or the ignore map) are not at the ground
+                truth's image size, or the arrays disagree in length.
         """
         gt_masks = np.asarray(gt.masks, bool)
         if gt_masks.ndim != 3:
@@ -146,9 +188,7 @@ class SegmentationEvaluator:
         pred_union = np.zeros(size, bool)
         for i in order[scores >= self.pixel_conf]:
             pred_union |= masks[i]
-        tp = int(np.count_nonzero(gt_union & pred_union))
-        n_pred, n_gt = int(np.count_nonzero(pred_union)), int(np.count_nonzero(gt_union))
-        self._pixels += (tp, n_pred - tp, n_gt - tp)
+        self._pixels += pixel_counts(pred_union, gt_union, getattr(gt, "ignore", None))
         self._images += 1
 
     @staticmethod
