@@ -5,6 +5,10 @@ the whole approach (far, mid and close clouds), and (2) the full clip writer (re
 frames and masks) with all cores. Not a test: timings depend on what else the machine runs.
 
     .venv/bin/python benchmarks/bench_render.py [--frames 40] [--workers 2] [--size 800x600]
+    .venv/bin/python benchmarks/bench_render.py --stills 30 [--size 800x600]
+
+``--stills N`` times instead ``sample_still`` for every cloud style, N images each in one
+process (CPU time), beside the original look (``cumulus``): each style should cost at most 3x.
 """
 
 from __future__ import annotations
@@ -22,14 +26,35 @@ from skysense.sim.clip import any_cloud_in_view
 from skysense.sim.parallel import default_workers, limit_blas_threads
 
 
+def stills(n: int, size: tuple[int, int]) -> None:
+    """CPU ms per still image for each cloud style, and its ratio to the original look's."""
+    from skysense.sim import sample_still
+    from skysense.sim.styles import CLOUD_STYLES, Recipe
+
+    limit_blas_threads()
+    base = None
+    for style in ("cumulus", *[c for c in CLOUD_STYLES if c != "cumulus"]):
+        sample_still(99, 0, size, recipe=Recipe(style))  # warm-up (ray grid cache)
+        c0 = time.process_time()
+        for i in range(n):
+            sample_still(7, i, size, recipe=Recipe(style))
+        ms = 1000 * (time.process_time() - c0) / n
+        base = ms if base is None else base
+        print(f"{style:<14} {ms:7.0f} ms/image CPU ({size[0]}x{size[1]})  x{ms / base:.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("--size", default="800x600")
     ap.add_argument("--speed-kt", type=float, default=70.0)
+    ap.add_argument("--stills", type=int, default=0, help="time N stills of every cloud style")
     args = ap.parse_args()
     w, h = (int(v) for v in args.size.split("x"))
+    if args.stills:
+        stills(args.stills, (w, h))
+        return
     s = load_scenario("paper-approach", speed_kt=args.speed_kt, size=[w, h])
     world = scenario_world(s)
     cam = s.camera()

@@ -32,6 +32,7 @@ from skysense.sim.parallel import Progress, parallel_map
 from skysense.sim.render import RenderResult, render
 from skysense.sim.sampling import View, WorldConfig, random_view_pose
 from skysense.sim.sensor import apply_sensor, sample_sensor
+from skysense.sim.skyphoto import render_sky_photo
 from skysense.sim.styles import Recipe, StyleSet, parse_styles, plan_recipes
 from skysense.sim.stylesample import horizon_roll_deg, style_world, sun_angle_deg, whole_sky_sun
 
@@ -87,6 +88,8 @@ def sample_still(
     w, h = size
     hfov = rng.uniform(40.0, 75.0)
     camera = Camera.from_fov(w, h, hfov)
+    if recipe.cloud == "skyphoto":
+        return _sky_photo_still(rng, seed, index, camera, hfov, channels, recipe)
     pose, alt_agl, angles = random_view_pose(rng, camera)
     if "roll" in recipe.effects:
         angles["gimbal_roll"] = horizon_roll_deg(np.random.default_rng([seed, index, _ROLL]))
@@ -112,6 +115,32 @@ def sample_still(
         "effects": (*scene, *applied),
         "sun_elevation_deg": world.lighting.sun_elevation_deg,
         "sun_angle_deg": sun_angle_deg(world.lighting, pose),
+    }
+
+
+def _sky_photo_still(
+    rng: np.random.Generator,
+    seed: int,
+    index: int,
+    camera: Camera,
+    hfov: float,
+    channels: int,
+    recipe: Recipe,
+) -> tuple[RenderResult, dict]:
+    """``sample_still`` for the sky-only ``skyphoto`` style: its own view, sun and camera;
+    the recipe's ground, sun and roll do not apply, its sensor effects do."""
+    result, drawn = render_sky_photo(rng, camera, channels)
+    params, applied = sample_sensor(np.random.default_rng([seed, index, _SENSOR]), recipe.effects)
+    result.image = apply_sensor(result.image, params)
+    return result, {
+        "hfov": hfov,
+        "alt_agl": 0.0,
+        "gimbal_roll": drawn["roll_deg"],
+        "style": recipe.cloud,
+        "ground": "none",
+        "effects": applied,
+        "sun_elevation_deg": drawn["sun_elevation_deg"],
+        "sun_angle_deg": drawn["sun_angle_deg"],
     }
 
 

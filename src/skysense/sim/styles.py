@@ -31,6 +31,8 @@ STYLE_INFO: dict[str, tuple[str, str]] = {
     "backlit": ("cloud", "dark cumulus against a low sun behind them, bright silver linings"),
     "towering": ("cloud", "towering cumulus and cumulonimbus columns, some with anvils"),
     "stratocumulus": ("cloud", "a broken stratocumulus layer above or below the camera"),
+    "skyphoto": ("cloud", "sky-only photographs: fractal cloud layers, deep blue skies, a camera's "
+                 "tone curve (no ground: grounds, sun and roll do not apply)"),
     "farmland": ("ground", "fields, forest, towns and lakes (the original ground)"),
     "sea": ("ground", "open sea with sky reflection, sun glint, whitecaps and islands"),
     "snow": ("ground", "snowfields with drifts, rock outcrops, dark forest, frozen lakes"),
