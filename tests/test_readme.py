@@ -59,6 +59,18 @@ def _stand_ins(root: Path) -> None:
     (root / "photos").mkdir()
     for i, img in enumerate(sorted((aug / "val" / "images").iterdir())):
         cv2.imwrite(str(root / "photos" / f"photo{i}.jpg"), cv2.imread(str(img)))
+    # SWIMSEG as its authors publish it: images/NNNN.png, GTmaps/NNNN_GT.png, metadata.csv
+    swim = root / "SWIMSEG"
+    (swim / "images").mkdir(parents=True)
+    (swim / "GTmaps").mkdir()
+    rows = ["Number,Date,Time,Fnumber,ShutterSpeed,ISO,Elevation,Azimuth"]
+    pairs = zip(sorted((aug / "train" / "images").iterdir()),
+                sorted((aug / "train" / "masks").iterdir()), strict=True)
+    for i, (img, mask) in enumerate(pairs, start=1):
+        shutil.copyfile(img, swim / "images" / f"{i:04d}.png")
+        cv2.imwrite(str(swim / "GTmaps" / f"{i:04d}_GT.png"), (cv2.imread(str(mask), 0) > 0) * 255)
+        rows.append(f"{i:04d},2014062{i % 3},1{i}0000,9,1,200,36,0")
+    (swim / "metadata.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
 
 
 def _shrink(line: str) -> list[str]:

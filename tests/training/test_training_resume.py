@@ -81,3 +81,30 @@ def test_nan_loss_stops_naming_the_step_and_keeps_the_last_checkpoint(
     assert load_checkpoint(tmp_path / "run" / "last.pt")["epoch"] == 1
     model = load_model(tmp_path / "run" / "last.pt")
     assert all(torch.isfinite(p).all() for p in model.parameters())
+
+
+def test_weights_start_a_fine_tune_from_a_checkpoint(toy_rgb: Path, tmp_path: Path) -> None:
+    """``weights`` loads the checkpoint's EMA weights into a new run (epoch 1, new optimizer).
+
+    With lr0 = 1e-30 (AdamW's decay is scaled by the lr too) nothing trains, so the run's
+    parameters must be the checkpoint's EMA parameters; BN statistics still move.
+    """
+    from skysense.cli import main
+
+    base = train(_cfg(epochs=1), data=toy_rgb, out=tmp_path / "base", show_progress=False)
+    src = load_checkpoint(base.last)
+    tuned = train(_cfg(epochs=1, lr0=1e-30, weights=str(base.last)), data=toy_rgb,
+                  out=tmp_path / "tuned", show_progress=False)
+    got = load_checkpoint(tuned.last)
+    params = [k for k in src["ema"] if not k.endswith(("running_mean", "running_var", "tracked"))]
+    same = [torch.allclose(got["model"][k], src["ema"][k], rtol=0, atol=1e-20) for k in params]
+    assert params and all(same)
+    assert got["epoch"] == 1 and got["init_weights"]["source"] == "checkpoint"
+    fresh = train(_cfg(epochs=1, lr0=1e-30), data=toy_rgb, out=tmp_path / "fresh",
+                  show_progress=False)
+    other = load_checkpoint(fresh.last)["model"]
+    assert not all(torch.allclose(other[k], src["ema"][k], rtol=0, atol=1e-3) for k in params)
+    # another network than the checkpoint's: one clear line, exit 1
+    args = ["train", "--config", str(CI), "--data", str(toy_rgb), "--epochs", "1",
+            "--model", "lite0", "--weights", str(base.last), "--out", str(tmp_path / "bad")]
+    assert main(args) == 1

@@ -35,6 +35,12 @@ import click
     help="Model name (configs/model/NAME.yaml: n, s, lite0) or yaml; overrides the recipe's.",
 )
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last.pt, exactly.")
+@click.option(
+    "--weights",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Start from this checkpoint's weights (a fine-tune: not its optimizer or epoch).",
+)
 def train(
     config_path: str,
     data: str | None,
@@ -42,6 +48,7 @@ def train(
     out: str | None,
     model: str | None,
     resume: bool,
+    weights: str | None,
 ) -> None:
     """Train a segmenter and write last.pt, best.pt, results.csv and plots/ in the run folder.
 
@@ -51,6 +58,7 @@ def train(
       skysense train --config configs/train/cpu_small.yaml --data synth --out runs/synth
       skysense train --config configs/train/cpu_small.yaml --data synth --out runs/synth --resume
       skysense train --model lite0 --data synth --out runs/lite0     # ImageNet encoder
+      skysense train --model lite0 --data real --weights runs/lite0/last.pt --out runs/ft
       torchrun --nproc_per_node 2 -m skysense.cli train --config configs/train/ci.yaml --data synth
 
     \b
@@ -64,7 +72,8 @@ def train(
     from skysense.training.config import load_train_config
     from skysense.training.trainer import train as run_training
 
-    cfg = load_train_config(config_path, overrides={"model": model} if model else None)
+    over = {k: v for k, v in (("model", model), ("weights", weights)) if v}
+    cfg = load_train_config(config_path, overrides=over or None)
     result = run_training(cfg, data=data, out=out, epochs=epochs, resume=resume)
     if result.history:
         last = result.history[-1]

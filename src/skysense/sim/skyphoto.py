@@ -157,16 +157,16 @@ def sample_layers(rng: np.random.Generator) -> list[Layer]:
                             rng.uniform(0.5, 2.5), rng.uniform(0.55, 0.7), rng.uniform(2.0, 5.0),
                             rng.uniform(0, 180), rng.uniform(20, 60), rng.uniform(0.8, 1.6)))
     if rng.uniform() < 0.2:
-        layers.append(Layer("veil", rng.uniform(0.3, 0.6), rng.uniform(0.3, 1.0),
-                            rng.uniform(0.5, 2.0), rng.uniform(0.45, 0.6), rng.uniform(1.0, 3.0),
+        layers.append(Layer("veil", rng.uniform(0.3, 0.6), rng.uniform(0.2, 0.8),
+                            rng.uniform(0.4, 1.5), rng.uniform(0.45, 0.6), rng.uniform(1.0, 3.0),
                             rng.uniform(0, 180), rng.uniform(5, 30), rng.uniform(0.8, 1.5)))
     low = rng.uniform()
-    if low < 0.6:
-        layers.append(Layer("cumulus", rng.uniform(0.05, 0.25), rng.uniform(0.08, 0.7),
+    if low < 0.65:
+        layers.append(Layer("cumulus", rng.uniform(0.05, 0.25), rng.uniform(0.15, 0.75),
                             rng.uniform(6.0, 60.0), rng.uniform(0.5, 0.68), rng.uniform(1.0, 1.6),
                             rng.uniform(0, 180), rng.uniform(5, 40), rng.uniform(0.15, 0.5)))
-    elif low < 0.8 or not layers:
-        layers.append(Layer("stratus", rng.uniform(0.05, 0.2), rng.uniform(0.3, 0.95),
+    elif low < 0.9 or not layers:
+        layers.append(Layer("stratus", rng.uniform(0.05, 0.2), rng.uniform(0.3, 0.8),
                             rng.uniform(3.0, 40.0), rng.uniform(0.5, 0.65), rng.uniform(1.0, 2.5),
                             rng.uniform(0, 180), rng.uniform(5, 40), rng.uniform(0.3, 1.0)))
     return layers

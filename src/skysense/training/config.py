@@ -113,6 +113,9 @@ class TrainConfig:
         save_epochs: also keep each epoch's weights (EMA, no optimizer) as
             ``epochs/epochNNN.pt``, so accuracy can be scored against training time later.
         loss: gains of the loss terms.
+        weights: start from this skysense checkpoint's weights (its EMA weights, not its
+            optimizer, schedule or epoch): a fine-tune, e.g. of a sim-trained model on real
+            labelled photographs. Its model config must be the one this recipe builds.
     """
 
     model: str = "n"
@@ -147,6 +150,7 @@ class TrainConfig:
     plot_samples: int = 4
     save_epochs: bool = False
     loss: LossConfig = field(default_factory=LossConfig)
+    weights: str = ""
 
     @property
     def input_shape(self) -> tuple[int, int]:

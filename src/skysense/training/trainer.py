@@ -202,6 +202,9 @@ def _build_session(
         # channels-last convolutions: about 12 % faster forward + backward on CPU (measured
         # on the n model at 320 px); the weights and checkpoints are the same
         model = create_model(model_cfg).to(info.device, memory_format=torch.channels_last)
+    start = None
+    if cfg.weights and not resume:
+        start = _load_start_weights(model, model_cfg, cfg.weights)
     augmenter = None
     aug_cfg = augment_config(cfg)
     if aug_cfg is not None:
@@ -247,6 +250,8 @@ def _build_session(
         from skysense.training.pretrained import provenance
 
         s.init_weights = provenance(model_cfg.pretrained)
+    if start is not None:
+        s.init_weights = start
     if ckpt is not None:
         _restore(s, ckpt)
     if info.distributed:
@@ -254,6 +259,23 @@ def _build_session(
             DDP(model, device_ids=[info.device.index]) if info.device.type == "cuda" else DDP(model)
         )
     return s
+
+
+def _load_start_weights(
+    model: torch.nn.Module, model_cfg: ModelConfig, path: str
+) -> dict[str, Any]:
+    """Load a checkpoint's EMA weights into a new model (a fine-tune); its provenance record.
+
+    Raises:
+        ConfigError: the checkpoint's network is not the one this recipe builds.
+        ModelFormatError: not a readable skysense checkpoint.
+    """
+    ckpt = load_checkpoint(path)
+    check_same_model(checkpoint_model_config(ckpt, path), model_cfg, path)
+    weights = ckpt.get("ema") if ckpt.get("ema") is not None else ckpt["model"]
+    model.load_state_dict(weights)
+    return {"source": "checkpoint", "path": str(path),
+            "its_init": dict(ckpt.get("init_weights", {"source": "random"}))}
 
 
 def _restore(s: _Session, ckpt: dict[str, Any]) -> None:
