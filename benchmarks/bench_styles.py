@@ -61,20 +61,22 @@ def datasets(root: Path, hold_out: str) -> tuple[Path, Path, Path]:
     return mix, default, held
 
 
-def sky_mix(root: Path, hold_out: str) -> Path:
+def sky_mix(root: Path, hold_out: str, sky: str = "sim-skyphoto", seed: int = 4) -> Path:
     """The mix plus 1,000 ``skyphoto`` stills (800 train, 200 val): the real-photo recipe.
 
     Training: the original look, every style but ``hold_out`` (``skyphoto`` among them) and
-    the sky-only photographs, 2,800 images. Validation (which calibrates the operating conf)
-    interleaves ``sim-skyphoto``'s and ``sim-styled``'s val images in ``val.txt``, so the first
-    N scored during training hold both: a conf chosen on one look alone did not hold on real
+    the sky-only photographs rendered into ``root/sky`` with ``seed``, 2,800 images, listed in
+    ``mix-HOLDOUT-SKY/dataset.yaml``. Validation (which calibrates the operating conf)
+    interleaves the sky set's and ``sim-styled``'s val images in ``val.txt``, so the first N
+    scored during training hold both: a conf chosen on one look alone did not hold on real
     photographs (issue 23).
     """
     datasets(root, hold_out)
-    sky = root / "sim-skyphoto"
-    _render(sky, ["--n", "1000", "--seed", "4", "--val-frac", "0.2",
+    name = sky
+    sky = root / name
+    _render(sky, ["--n", "1000", "--seed", str(seed), "--val-frac", "0.2",
                   "--styles", "skyphoto,noise,jpeg,blur"])
-    mix = root / f"mix-{hold_out}-sky"
+    mix = root / f"mix-{hold_out}-{name.removeprefix('sim-')}"
     mix.mkdir(parents=True, exist_ok=True)
     a = sorted((sky / "val" / "images").glob("*.png"))
     b = sorted((root / "sim-styled" / "val" / "images").glob("*.png"))
@@ -82,7 +84,7 @@ def sky_mix(root: Path, hold_out: str) -> Path:
     (mix / "val.txt").write_text("".join(f"{p.resolve()}\n" for p in both), encoding="utf-8")
     (mix / "dataset.yaml").write_text(
         f"path: {root.resolve()}\n"
-        "train: [sim-default/train/images, sim-styled/train/images, sim-skyphoto/train/images]\n"
+        f"train: [sim-default/train/images, sim-styled/train/images, {name}/train/images]\n"
         f"val: {(mix / 'val.txt').resolve()}\nnames: {{0: cloud}}\nchannels: 3\n",
         encoding="utf-8",
     )

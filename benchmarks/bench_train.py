@@ -199,6 +199,9 @@ def main() -> None:
     ap.add_argument("--max-det", type=int, default=100)
     ap.add_argument("--val-data", default="", help="more datasets to score on (comma-separated)")
     ap.add_argument("--curve", default="", help="minute marks for the accuracy-time curve")
+    ap.add_argument("--weights", default="", help="start from this checkpoint (a fine-tune)")
+    ap.add_argument("--lr0", type=float, default=0.0, help="peak learning rate (0: the recipe's)")
+    ap.add_argument("--no-classical", action="store_true", help="do not score the baseline")
     args = ap.parse_args()
 
     import torch
@@ -224,6 +227,10 @@ def main() -> None:
         over["imgsz"] = sides[0] if len(sides) == 1 else sides
     if args.model:
         over["model"] = args.model
+    if args.weights:
+        over["weights"] = args.weights
+    if args.lr0:
+        over["lr0"] = args.lr0
     cfg = load_train_config(args.config, overrides=over)
 
     # calibration: a few steps and one small validation per thread count, to pick the faster
@@ -292,7 +299,7 @@ def main() -> None:
     val = [val[i] for i in range(min(args.n_val, len(val)))]
     names = dict(enumerate(td.names))
     net = _score(run / "last.pt", data, names, args.n_val, args.max_det)
-    classical = evaluate_dataset(
+    classical = {k: float("nan") for k in KEYS} if args.no_classical else evaluate_dataset(
         ClassicalSegmenter(), val, names, PIXEL_CONF, args.max_det, show_progress=False
     )
     extra = {}

@@ -1,15 +1,17 @@
 # The shipped model's recipe (src/skysense/assets/skysense-cloud.onnx): the lite0 model
-# (EfficientNet-Lite0 from ImageNet, configs/model/lite0.yaml) with cpu_small's settings, the 7
+# (EfficientNet-Lite0 from ImageNet, configs/model/lite0.yaml) with cpu_small's settings, the 5
 # epochs benchmarks/bench_train.py planned for 60 minutes on this project's 2-core machine, on
-# 2,000 images: the original look (`sim dataset --n 1300 --size 640x480 --seed 1`, 1,000 train)
-# and every style but 'towering' (benchmarks/bench_styles.py renders both); 'towering' is held
-# out to test it. 100 styled val images scored per epoch calibrate its operating conf.
+# 2,800 images (bench_styles.sky_mix): the original look (`sim dataset --n 1300 --size 640x480
+# --seed 1`, 1,000 train), every style but 'towering' (1,000) and the sky-only `skyphoto`
+# photographs (`--n 1000 --seed 4 --styles skyphoto,noise,jpeg,blur`, 800 train); 'towering' is
+# held out to test it, real photographs (SWIMSEG) to choose it. 150 val images scored per epoch,
+# skyphoto and styled interleaved, calibrate its operating conf.
 # Reproduce: see the README ("The shipped model").
 model: lite0
 out: runs/demo
-epochs: 7
-max_images: 2000
-max_val_images: 100
+epochs: 5
+max_images: 2800
+max_val_images: 150
 batch: 16
 imgsz: [288, 384]   # [height, width]
 optimizer: adamw
