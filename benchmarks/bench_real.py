@@ -31,20 +31,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "src"))
-
-from skysense.core.progress import progress  # noqa: E402
-from skysense.datasets import open_dataset  # noqa: E402
-from skysense.metrics import pixel_counts  # noqa: E402
-from skysense.metrics.segmentation import pixel_scores  # noqa: E402
+from skysense.core.progress import progress
+from skysense.datasets import open_dataset
+from skysense.metrics import pixel_counts
+from skysense.metrics.segmentation import pixel_scores
 
 #: the confs at which pooled pixel counts are kept (the F1-maximising one is picked among them)
 CONF_GRID = np.round(np.arange(0.01, 0.96, 0.01), 2)
@@ -71,52 +67,69 @@ def counts_by_conf(best: np.ndarray, truth: np.ndarray, ignore: np.ndarray | Non
     return np.stack([tp, fp, n_true - tp], axis=1).astype(np.int64)
 
 
-def _iou(tp: int, fp: int, fn: int) -> float:
-    den = tp + fp + fn
-    return 1.0 if den == 0 else tp / den
-
-
-def evaluate_row(name: str, predict, conf: float | None, ds, sheet_idx: list[int]) -> dict:
-    """Score one segmenter over the dataset.
+class RowScore:
+    """One segmenter's pooled counts over the set, fed image by image.
 
     Args:
+        name: the row's name.
         predict: image -> (H, W) float32 score map (``score_map``), or -> bool mask for a
             segmenter without scores (then ``conf`` is None and one operating point exists).
         conf: the row's own conf, or None.
     """
-    grid = np.zeros((len(CONF_GRID), 3), np.int64)
-    own = np.zeros(3, np.int64)
-    per_image, sheets, ms = [], {}, []
-    for i in progress(range(len(ds)), total=len(ds), desc=name):
-        sample = ds[i]
-        truth = sample.cloud_mask
-        ignore = getattr(sample, "ignore", None)
+
+    def __init__(self, name: str, predict, conf: float | None) -> None:
+        self.name, self.predict, self.conf = name, predict, conf
+        self.grid = np.zeros((len(CONF_GRID), 3), np.int64)
+        self.own = np.zeros(3, np.int64)
+        self.per_image: list[float] = []
+        self.ms: list[float] = []
+        self.sheets: dict[int, np.ndarray] = {}
+
+    def add(self, i: int, image: np.ndarray, truth: np.ndarray, ignore: np.ndarray | None,
+            keep_mask: bool) -> None:
+        """Segment one image and add its counts (its mask kept for the contact sheet)."""
         t0 = time.perf_counter()
-        pred = predict(sample.image)
-        ms.append((time.perf_counter() - t0) * 1000)
-        if conf is None:
+        pred = self.predict(image)
+        self.ms.append((time.perf_counter() - t0) * 1000)
+        if self.conf is None:
             mask = pred
         else:
-            grid += counts_by_conf(pred, truth, ignore)
-            mask = pred >= conf
-        c = np.array(pixel_counts(mask, truth, ignore), np.int64)
-        own += c
-        per_image.append(_iou(*map(int, c)))
-        if i in sheet_idx:
-            sheets[i] = mask
-    row = {"name": name, "conf": conf, "images": len(ds), "ms_per_image": float(np.median(ms)),
-           "own": pixel_scores(*map(int, own)),
-           "per_image_iou_quartiles": [float(q) for q in np.percentile(per_image, [25, 50, 75])]}
-    if conf is not None:
-        f1 = [pixel_scores(*map(int, g))["pixel_f1"] for g in grid]
-        k = int(np.argmax(f1))
-        row["best_conf"] = float(CONF_GRID[k])
-        row["best"] = pixel_scores(*map(int, grid[k]))
-        pairs = zip(CONF_GRID, grid, strict=True)
-        row["by_conf"] = {f"{c:.2f}": pixel_scores(*map(int, g)) for c, g in pairs
-                          if round(c * 100) % 5 == 0}
-    row["_sheets"] = sheets
-    return row
+            self.grid += counts_by_conf(pred, truth, ignore)
+            mask = pred >= self.conf
+        c = pixel_counts(mask, truth, ignore)
+        self.own += c
+        self.per_image.append(pixel_scores(*c)["pixel_iou"])
+        if keep_mask:
+            self.sheets[i] = mask
+
+    def result(self) -> dict:
+        """The row: own-conf scores, per-image IoU quartiles and, with scores, the best conf."""
+        row = {"name": self.name, "conf": self.conf, "images": len(self.per_image),
+               "ms_per_image": float(np.median(self.ms)),
+               "own": pixel_scores(*map(int, self.own)),
+               "per_image_iou_quartiles": [float(q) for q in
+                                           np.percentile(self.per_image, [25, 50, 75])]}
+        if self.conf is not None:
+            f1 = [pixel_scores(*map(int, g))["pixel_f1"] for g in self.grid]
+            k = int(np.argmax(f1))
+            row["best_conf"] = float(CONF_GRID[k])
+            row["best"] = pixel_scores(*map(int, self.grid[k]))
+            pairs = zip(CONF_GRID, self.grid, strict=True)
+            row["by_conf"] = {f"{c:.2f}": pixel_scores(*map(int, g)) for c, g in pairs
+                              if round(c * 100) % 5 == 0}
+        row["_sheets"] = self.sheets
+        return row
+
+
+def evaluate(rows: list[RowScore], ds, sheet_idx: list[int]) -> list[dict]:
+    """Read and decode each image once, and score every row on it."""
+    keep = set(sheet_idx)
+    for i in progress(range(len(ds)), total=len(ds), desc="real photographs"):
+        sample = ds[i]
+        truth, ignore = sample.cloud_mask, getattr(sample, "ignore", None)
+        for r in rows:
+            r.add(i, sample.image, truth, ignore, i in keep)
+    return [r.result() for r in rows]
 
 
 def _tile(img: np.ndarray, side: int) -> np.ndarray:
@@ -192,15 +205,15 @@ def main(argv: list[str] | None = None) -> None:
     if args.limit:
         ds = ds[: args.limit]
     idx = [int(i) for i in np.linspace(0, len(ds) - 1, min(args.sheet, len(ds)))]
-    rows = []
+    scorers = []
     for spec in args.model:
         name, _, path = spec.partition("=")
         seg = Segmenter(path or name, conf=args.floor_conf, threads=args.threads)
-        rows.append(evaluate_row(name, lambda im, s=seg: score_map(s, im), seg.model_conf,
-                                 ds, idx))
+        scorers.append(RowScore(name, lambda im, s=seg: score_map(s, im), seg.model_conf))
     if args.classical:
         cls = ClassicalSegmenter()
-        rows.append(evaluate_row("classical", lambda im: cls(im).cloud_mask, None, ds, idx))
+        scorers.append(RowScore("classical", lambda im: cls(im).cloud_mask, None))
+    rows = evaluate(scorers, ds, idx)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_sheets(out, ds, rows, idx)

@@ -201,7 +201,10 @@ def _build_session(
         torch.manual_seed(cfg.seed)  # the initial weights, without touching the caller's RNG
         # channels-last convolutions: about 12 % faster forward + backward on CPU (measured
         # on the n model at 320 px); the weights and checkpoints are the same
-        model = create_model(model_cfg).to(info.device, memory_format=torch.channels_last)
+        # a fine-tune's start weights replace the encoder's pretrained ones: not loaded twice
+        model = create_model(model_cfg, init_weights=not cfg.weights).to(
+            info.device, memory_format=torch.channels_last
+        )
     start = None
     if cfg.weights and not resume:
         start = _load_start_weights(model, model_cfg, cfg.weights)
