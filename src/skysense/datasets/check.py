@@ -191,7 +191,8 @@ def inspect_dataset(
         path: anything ``open_dataset`` accepts.
         progress: optional wrapper ``progress(iterable, total=...)`` (a progress bar).
         workers: decoding threads.
-        cloud_value, ignore_value: mask values for a layout without yaml (as open_dataset).
+        cloud_value: the mask value that is cloud, for a layout without yaml (as open_dataset).
+        ignore_value: the mask value that counts in no metric, likewise.
 
     Returns:
         The report; ``report.problems`` is empty when the dataset is fine.
@@ -229,7 +230,7 @@ def inspect_dataset(
 def check_dataset(path: str | Path) -> list[Problem]:
     """Every problem in a dataset (empty when it is fine); training refuses a dataset with any.
 
-    Example:
+    Examples:
         >>> for p in check_dataset("synth"): print(p)  # doctest: +SKIP
         synth/train/labels/000003.txt:2: odd number of coordinates (7); expected x y pairs
     """

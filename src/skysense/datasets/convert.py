@@ -127,9 +127,11 @@ def convert_dataset(
         out: the new dataset folder (must not exist).
         to: ``"yolo"`` (images + labels), ``"masks"`` (images + 0/255 masks) or ``"coco"``
             (``SPLIT/images`` + ``annotations/instances_SPLIT.json``).
-        val_frac, seed: the split of a pair-folder source.
+        val_frac: the val fraction of a pair-folder source's split.
+        seed: that split's seed.
         progress: optional ``progress(iterable, total=..., desc=...)`` wrapper.
-        cloud_value, ignore_value: the source's mask values, for a layout without yaml.
+        cloud_value: the source's cloud mask value, for a layout without yaml.
+        ignore_value: the source's ignored mask value, likewise.
 
     Returns:
         ``out``.

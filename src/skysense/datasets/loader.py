@@ -277,7 +277,7 @@ def open_dataset(
         DataError: see ``resolve_layout``; an unknown split; a bad or contradicted
             ``cloud_value`` / ``ignore_value``.
 
-    Example:
+    Examples:
         >>> ds = open_dataset("MLAD-C/augmented_mladc/mladc.yaml", "val")  # doctest: +SKIP
         >>> sample = ds[0]; sample.masks.shape  # doctest: +SKIP
         >>> swimseg = open_dataset("swimseg", "all")  # doctest: +SKIP

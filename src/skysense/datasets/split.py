@@ -126,8 +126,9 @@ def split_dataset(
         progress: optional ``progress(iterable, total=..., desc=...)`` wrapper.
         group_by: metadata.csv columns whose values keep images together (``["Date"]``:
             one day never straddles train and val); None splits image by image.
-        cloud_value, ignore_value: the source's mask values, for a layout without yaml;
-            written to the new dataset.yaml (the masks are copied unchanged).
+        cloud_value: the source's cloud mask value, for a layout without yaml; written to
+            the new dataset.yaml (the masks are copied unchanged).
+        ignore_value: the source's ignored mask value, likewise.
 
     Raises:
         DataError: duplicate stems across the pooled source, a bad ``val_frac``, ``out``

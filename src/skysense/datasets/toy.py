@@ -110,7 +110,7 @@ def make_toy_dataset(
     Returns:
         The dataset root.
 
-    Example:
+    Examples:
         >>> from skysense.datasets import open_dataset  # doctest: +SKIP
         >>> ds = open_dataset(make_toy_dataset(tmp_path / "toy", 8, 4))  # doctest: +SKIP
     """

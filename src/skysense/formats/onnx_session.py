@@ -41,8 +41,8 @@ def open_session(path: str | Path, threads: int | None = None,
         providers: execution providers (default: CPU only).
 
     Raises:
-        Whatever onnxruntime raises for a file it cannot load (callers turn it into a
-        ModelFormatError naming the file).
+        Exception: whatever onnxruntime raises for a file it cannot load (callers turn it
+            into a ModelFormatError naming the file).
     """
     ort = import_onnxruntime()
     opts = ort.SessionOptions()

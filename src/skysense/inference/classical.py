@@ -145,7 +145,7 @@ class ClassicalSegmenter:
     Args:
         config: the parameters (``ClassicalConfig()`` by default).
 
-    Example:
+    Examples:
         >>> seg = ClassicalSegmenter()
         >>> out = seg(cv2.imread("frame.png"))  # doctest: +SKIP
         >>> out.cloud_mask.mean()  # doctest: +SKIP

@@ -157,7 +157,8 @@ def rotation_homography(K: np.ndarray, R_prev: np.ndarray, R_cur: np.ndarray) ->
 
     Args:
         K: (3, 3) intrinsics.
-        R_prev, R_cur: (3, 3) camera → NED rotations (``Pose.R_nc``) of the two frames.
+        R_prev: (3, 3) camera → NED rotation (``Pose.R_nc``) of the previous frame.
+        R_cur: (3, 3) the same of the current frame.
 
     Returns:
         (3, 3) homography from the previous frame's pixels to the current one's.
@@ -230,7 +231,8 @@ class MaskMemory:
 
         Args:
             fresh: (H, W) bool, the segmenter's mask.
-            prev_pts, cur_pts: (N, 2) LK pairs from the previous sample frame into this one.
+            prev_pts: (N, 2) LK pair starts in the previous sample frame.
+            cur_pts: (N, 2) their ends in this one.
             R_cur: (3, 3) this frame's camera → NED rotation.
             seed: seeds the motion's RANSAC (its own stream: the pipeline's RNG is untouched,
                 so with nothing to carry a run repeats the switched-off run exactly).

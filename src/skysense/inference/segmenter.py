@@ -106,7 +106,7 @@ class Segmenter:
     Raises:
         ModelFormatError, ConfigError: see the module docstring.
 
-    Example:
+    Examples:
         >>> seg = Segmenter("model.onnx")                       # doctest: +SKIP
         >>> seg.conf, seg.conf_source                           # doctest: +SKIP
         (0.243, 'model')

@@ -39,7 +39,7 @@ class SizeBreakdown:
     Args:
         max_det: predictions kept per image, highest scores first (COCOeval's maxDets).
 
-    Example:
+    Examples:
         >>> sizes = SizeBreakdown(max_det=100)
         >>> for sample in samples:
         ...     sizes.process(sample, segmenter(sample.image))

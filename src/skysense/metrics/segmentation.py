@@ -120,7 +120,7 @@ class SegmentationEvaluator:
         pixel_conf: score an instance needs to enter the union cloud mask of the pixel metrics.
         iou_thresholds: the IoU thresholds of the AP (default 0.50:0.05:0.95).
 
-    Example:
+    Examples:
         >>> ev = SegmentationEvaluator({0: "cloud"})
         >>> for sample in samples:
         ...     ev.process(sample, segmenter(sample.image))

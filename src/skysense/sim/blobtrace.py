@@ -134,7 +134,11 @@ def trace_blobs(
         camera: the camera (for screen boxes and the pixel scale).
         pose: the camera pose (centre and orientation in NED).
         rays: (H*W, 3) unit rays in NED, row-major over the image.
-        centers, axes, yaw, density, lumps: the blobs at this instant (see ``clouds.Blobs``).
+        centers: (B, 3) the blobs' centres at this instant, NED metres (``clouds.Blobs``).
+        axes: (B, 3) their semi-axes, metres.
+        yaw: (B,) their rotation about the down axis, radians.
+        density: (B,) their extinction coefficient, 1/m.
+        lumps: (B, LUMP_WAVES, 4) their silhouette lumps (``clouds.Blobs``).
 
     Returns:
         BlobHits over the H*W pixels.

@@ -75,7 +75,8 @@ def sphere_cumulus(
 
     Args:
         base: (3,) NED point at the centre of the flat cloud base.
-        width, height: rough horizontal and vertical extent, metres.
+        width: rough horizontal extent, metres.
+        height: rough vertical extent, metres.
         obj: object index of every blob.
         density: extinction inside the spheres, 1/m.
     """

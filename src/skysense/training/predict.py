@@ -53,7 +53,9 @@ def segment_batch(
         model: a skysense segmenter (its ``cfg`` gives channels and classes).
         images: (H, W) or (H, W, 3) BGR uint8 images, any sizes.
         imgsz: the network input: one side or (height, width), multiples of 32.
-        conf, iou, max_det: decoding thresholds (Ultralytics' predict defaults).
+        conf: decoding confidence threshold (Ultralytics' predict default).
+        iou: NMS IoU threshold (likewise).
+        max_det: detections kept per image (likewise).
         device: where the model is.
         source: the model's file; given, NaN or infinite outputs raise ``ModelFormatError``
             naming it (``check_finite``); None (validation during training) lets them pass.
@@ -80,7 +82,7 @@ class TorchSegmenter:
         imgsz: network input (side or (h, w)); default the checkpoint's training size.
         device: ``"cpu"`` or a CUDA device.
 
-    Example:
+    Examples:
         >>> seg = TorchSegmenter("runs/train/best.pt")
         >>> out = seg(cv2.imread("frame.png"))
         >>> out.cloud_mask.mean()

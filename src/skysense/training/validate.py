@@ -44,7 +44,9 @@ def validate(
         samples: the validation split.
         imgsz: network input (side or (h, w)).
         names: class id -> name.
-        conf, iou, max_det: decoding thresholds (Ultralytics validates at conf 0.001).
+        conf: decoding confidence threshold (Ultralytics validates at conf 0.001).
+        iou: NMS IoU threshold.
+        max_det: detections kept per image.
         batch: images per forward pass.
         device: the model's device.
         keep: return the first ``keep`` samples with their predictions (for the plots).
