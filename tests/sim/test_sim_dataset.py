@@ -105,9 +105,9 @@ def test_grayscale_option(tmp_path: Path):
 
 
 def test_bad_options_exit_1_and_write_nothing(tmp_path: Path, capsys):
-    assert main(["sim", "dataset", "--out", str(tmp_path / "a"), "--n", "0"]) == 1
+    assert main(["sim", "dataset", "--out", str(tmp_path / "a"), "--n", "0"]) == 2  # usage
     assert (
-        main(["sim", "dataset", "--out", str(tmp_path / "a"), "--n", "2", "--val-frac", "1.5"]) == 1
+        main(["sim", "dataset", "--out", str(tmp_path / "a"), "--n", "2", "--val-frac", "1.5"]) == 2
     )
     assert "--val-frac" in capsys.readouterr().err
     assert not (tmp_path / "a").exists()

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import click
 
+from skysense.commands._common import COUNT, GEO_POINT, POSITIVE, Vector3
+
 STORAGE = click.Choice(["sqlite3", "mcap"])
 
 
@@ -47,16 +49,10 @@ BAG_OUT = BagPathType(replace=True)
 NEW_BAG = BagPathType(replace=False)
 
 
-def _triple(value: str | None, option: str) -> tuple[float, float, float] | None:
-    if value is None:
-        return None
-    try:
-        parts = tuple(float(v) for v in value.split(","))
-    except ValueError:
-        parts = ()
-    if len(parts) != 3:
-        raise click.BadParameter(f"expected three numbers A,B,C, got {value!r}", param_hint=option)
-    return parts
+#: a lever arm, m: the camera sits on the aircraft, within 100 m of its INS
+LEVER_ARM = Vector3(limit=100.0)
+#: gimbal angles, deg
+GIMBAL_ANGLES = Vector3(limit=360.0, names="PAN,TILT,ROLL")
 
 
 def _names(value: str) -> tuple[str, str, str]:
@@ -135,6 +131,7 @@ def _conventions(world: str | None, body: str | None):
 )
 @click.option(
     "--fixed-gimbal",
+    type=GIMBAL_ANGLES,
     metavar="PAN,TILT,ROLL",
     help="A camera fixed to the body: its angles in degrees (no gimbal topic).",
 )
@@ -148,17 +145,20 @@ def _conventions(world: str | None, body: str | None):
     "Frame of attitudes and local positions [the bag's skysense record, else ned].",
     "Body and gimbal axes [the bag's skysense record, else frd].",
 )
-@click.option("--origin", metavar="LAT,LON,ALT", help="The clip's NED origin [the first frame's].")
+@click.option("--origin", type=GEO_POINT, metavar="LAT,LON,ALT",
+              help="The clip's NED origin [the first frame's].")
 @click.option(
-    "--lever-arm", metavar="X,Y,Z", help="Camera centre from the INS point, FRD, m [0,0,0]."
+    "--lever-arm", type=LEVER_ARM, metavar="X,Y,Z",
+    help="Camera centre from the INS point, FRD, m [0,0,0].",
 )
 @click.option(
-    "--every", type=click.IntRange(1), default=1, show_default=True, help="Keep every N-th image."
+    "--every", type=COUNT, default=1, show_default=True, help="Keep every N-th image."
 )
-@click.option("--fps", type=float, default=None, help="Keep at most this many images a second.")
+@click.option("--fps", type=POSITIVE, default=None,
+              help="Keep at most this many images a second.")
 @click.option(
     "--max-gap",
-    type=float,
+    type=POSITIVE,
     default=1.5,
     show_default=True,
     help="Longest navigation silence (s) a frame may be interpolated across.",
@@ -188,13 +188,11 @@ def import_bag_cmd(bag: Path, out: Path, mapping: Path | None, **kw) -> None:
     from skysense.core.errors import ConfigError
     from skysense.geometry.geodesy import GeoOrigin
 
-    origin = _triple(kw.pop("origin"), "--origin")
+    origin = kw.pop("origin")
     kw.update(
         gimbal_joints=_names(kw["gimbal_joints"]),
-        fixed_gimbal=_triple(kw["fixed_gimbal"], "--fixed-gimbal"),
         conventions=_conventions(kw.pop("world"), kw.pop("body")),
         origin=None if origin is None else GeoOrigin(*origin),
-        lever_arm=_triple(kw["lever_arm"], "--lever-arm"),
         max_gap_s=kw.pop("max_gap"),
     )
     try:

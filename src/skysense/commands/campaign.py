@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from skysense.commands._common import COUNT, SEED, THREADS
+
 
 def _split(values: tuple[str, ...]) -> tuple[str, ...] | None:
     """Repeated and comma-separated option values as one tuple (None when not given)."""
@@ -23,16 +25,16 @@ def _split(values: tuple[str, ...]) -> tuple[str, ...] | None:
 @click.option("--model", "models", multiple=True, metavar="M",
               help="Mask source(s): FILE.onnx, shipped, classical or truth (the clip's masks) "
               "[default: the file's, else shipped].")
-@click.option("--seed", "seeds", multiple=True, type=int, help="Seed(s) of RANSAC [default: 0].")
-@click.option("--max-frames", type=click.IntRange(1), default=None,
+@click.option("--seed", "seeds", multiple=True, type=SEED, help="Seed(s) of RANSAC [default: 0].")
+@click.option("--max-frames", type=COUNT, default=None,
               help="Stop every run after this many frames.")
-@click.option("--threads", type=click.IntRange(1), default=None,
+@click.option("--threads", type=THREADS, default=None,
               help="onnxruntime / OpenCV threads per worker process [default: 1].")
 @click.option("--no-report", is_flag=True, default=None,
               help="No plots and report.html per run (the comparison page is still built).")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="Run on an existing Dask cluster (tcp://HOST:8786) instead of a local one.")
-@click.option("--workers", type=click.IntRange(1), default=None,
+@click.option("--workers", type=COUNT, default=None,
               help="Worker processes of the local cluster [default: one per core].")
 @click.option("--force", is_flag=True, help="Run every run again, even finished ones.")
 @click.option("--dry-run", is_flag=True, help="List the runs and what would run; run nothing.")

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import click
 
-from skysense.commands._common import progress
+from skysense.commands._common import COUNT, FRACTION, SEED, THREADS, OptionInt, progress
 from skysense.commands.bags import export_bag_cmd, import_bag_cmd
 
-_VALUE_RANGE = click.IntRange(0, 65535)
+_VALUE_RANGE = OptionInt(0, 65535)
 _cloud_value = click.option(
     "--cloud-value", type=_VALUE_RANGE, default=None,
     help="Mask value that is cloud (default: nonzero), for a dataset without yaml.",
@@ -48,7 +48,8 @@ def data() -> None:
 
 @data.command("check")
 @click.argument("path", type=click.Path(path_type=Path))
-@click.option("--workers", default=4, show_default=True, help="Image decoding threads.")
+@click.option("--workers", type=THREADS, default=4, show_default=True,
+              help="Image decoding threads.")
 @_cloud_value
 @_ignore_value
 def check(path: Path, workers: int, cloud_value: int | None, ignore_value: int | None) -> None:
@@ -102,8 +103,10 @@ def check(path: Path, workers: int, cloud_value: int | None, ignore_value: int |
     type=click.Choice(["yolo", "masks", "coco"]),
     help="yolo: images + labels; masks: images + 0/255 masks; coco: instance JSON (RLE).",
 )
-@click.option("--val-frac", default=0.3, show_default=True, help="Split of a pair-folder source.")
-@click.option("--seed", default=0, show_default=True, help="Split seed of a pair-folder source.")
+@click.option("--val-frac", type=FRACTION, default=0.3, show_default=True,
+              help="Split of a pair-folder source.")
+@click.option("--seed", type=SEED, default=0, show_default=True,
+              help="Split seed of a pair-folder source.")
 @_cloud_value
 @_ignore_value
 def convert(
@@ -140,8 +143,8 @@ def convert(
 @data.command("split")
 @click.argument("src", type=click.Path(exists=True, path_type=Path))
 @click.option("--out", required=True, type=click.Path(path_type=Path), help="New dataset folder.")
-@click.option("--val-frac", default=0.3, show_default=True, help="Validation share.")
-@click.option("--seed", default=0, show_default=True, help="Split seed.")
+@click.option("--val-frac", type=FRACTION, default=0.3, show_default=True, help="Validation share.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Split seed.")
 @click.option("--link", is_flag=True, help="Symlink the files instead of copying them.")
 @click.option(
     "--group-by",
@@ -205,8 +208,10 @@ def split(
     type=click.Path(exists=True, dir_okay=False, path_type=Path),
     help="Augmentation recipe (default: configs/augment/default.yaml).",
 )
-@click.option("--copies", default=1, show_default=True, help="Augmented versions per image.")
-@click.option("--seed", default=0, show_default=True, help="Seed; a rerun writes the same files.")
+@click.option("--copies", type=COUNT, default=1, show_default=True,
+              help="Augmented versions per image.")
+@click.option("--seed", type=SEED, default=0, show_default=True,
+              help="Seed; a rerun writes the same files.")
 @click.option(
     "--splits",
     default="train",

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from skysense.commands._common import SIZE, conf_option, progress
+from skysense.commands._common import SIZE, FiniteFloat, OptionInt, conf_option, progress
 from skysense.core.paths import SHIPPED_MODEL
 
 __all__ = ["SHIPPED_MODEL", "demo", "headline"]
@@ -78,8 +78,8 @@ def _train_model(out: Path, n_images: int, minutes: float) -> Path:
     is_flag=True,
     help="First train a model from scratch on a freshly rendered dataset (the long way).",
 )
-@click.option("--train-minutes", type=click.FloatRange(min=0.5), default=10.0, show_default=True)
-@click.option("--train-images", type=click.IntRange(min=20), default=400, show_default=True)
+@click.option("--train-minutes", type=FiniteFloat(0.5), default=10.0, show_default=True)
+@click.option("--train-images", type=OptionInt(20), default=400, show_default=True)
 @click.option("--speed-kt", type=click.Choice(["70", "250"]), default="250", show_default=True)
 @click.option(
     "--model",
@@ -98,7 +98,7 @@ def _train_model(out: Path, n_images: int, minutes: float) -> Path:
 @click.option("--size", type=SIZE, default="800x600", show_default=True, help="Clip frame size.")
 @click.option(
     "--max-frames",
-    type=click.IntRange(min=2),
+    type=OptionInt(2),
     default=None,
     help="Cut the clip short (default: until the clouds leave the view).",
 )

@@ -7,6 +7,7 @@ from typing import Any
 
 import click
 
+from skysense.commands._common import COUNT, FRACTION, FRACTION_OPEN, IMGSZ, IOU
 from skysense.core.errors import DataError
 from skysense.core.files import write_json_atomic
 from skysense.metrics.evaluate import evaluate_dataset
@@ -93,17 +94,18 @@ def _operating_lines(metrics: dict[str, Any]) -> list[str]:
               type=click.Choice(["train", "val", "all"]))
 @click.option("--json", "json_path", type=click.Path(dir_okay=False),
               help="Write the metrics to this JSON file (atomically).")
-@click.option("--conf", default=0.001, show_default=True,
+@click.option("--conf", type=FRACTION_OPEN, default=0.001, show_default=True,
               help="Confidence threshold of the predictor (Ultralytics validates at 0.001); "
                    "mAP needs it low.")
-@click.option("--operating-conf", type=float, default=None,
+@click.option("--operating-conf", type=FRACTION, default=None,
               help="Also report mask precision / recall at this threshold (default: the "
                    "model's own: an ONNX file's 'conf', a checkpoint's max-F1 conf, else 0.25).")
-@click.option("--iou", default=0.7, show_default=True, help="NMS IoU threshold.")
-@click.option("--imgsz", type=int, default=None,
+@click.option("--iou", type=IOU, default=0.7, show_default=True, help="NMS IoU threshold.")
+@click.option("--imgsz", type=IMGSZ, default=None,
               help="Network input size (default: the model's own).")
-@click.option("--max-det", default=300, show_default=True, help="Detections kept per image.")
-@click.option("--pixel-conf", type=float, default=None,
+@click.option("--max-det", type=COUNT, default=300, show_default=True,
+              help="Detections kept per image.")
+@click.option("--pixel-conf", type=FRACTION, default=None,
               help="Score an instance needs to count in the pixel metrics' union mask "
                    "(default: the operating conf, as the runtime's mask).")
 @click.option("--by-size", is_flag=True,
@@ -130,11 +132,6 @@ def eval_cmd(model: str, data: str, split: str, json_path: str | None, conf: flo
     """
     from skysense.datasets import open_dataset
 
-    if not 0.0 <= conf < 1.0 or not 0.0 < iou <= 1.0:
-        raise click.BadParameter("--conf must be in [0, 1), --iou in (0, 1]")
-    for name, value in (("--operating-conf", operating_conf), ("--pixel-conf", pixel_conf)):
-        if value is not None and not 0.0 <= value <= 1.0:
-            raise click.BadParameter(f"{name} must be in [0, 1], got {value}")
     dataset = open_dataset(data, split)
     if len(dataset) == 0:
         raise DataError(f"the {split!r} split has no images", data)

@@ -6,27 +6,29 @@ from pathlib import Path
 
 import click
 
+from skysense.commands._common import COUNT, IMGSZ, POSITIVE, OptionInt
+
 
 @click.command("export")
 @click.option("--weights", required=True, type=click.Path(dir_okay=False),
               help="skysense checkpoint (.pt), e.g. runs/train/best.pt.")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
               help="ONNX file to write (replaced only when the parity check passes).")
-@click.option("--imgsz", type=int, default=None,
+@click.option("--imgsz", type=IMGSZ, default=None,
               help="Square input size, a multiple of 32 (default: the training size).")
-@click.option("--opset", type=int, default=17, show_default=True, help="ONNX opset.")
+@click.option("--opset", type=COUNT, default=17, show_default=True, help="ONNX opset.")
 @click.option("--dynamic", is_flag=True, help="Dynamic batch, height and width.")
 @click.option("--simplify", is_flag=True, help="Simplify the graph with onnxslim.")
 @click.option("--half-weights", is_flag=True,
               help="Store the weights as float16: half the file, float32 compute "
                    "(onnxruntime folds the casts at load).")
-@click.option("--batch", type=int, default=1, show_default=True, help="Static batch size.")
+@click.option("--batch", type=COUNT, default=1, show_default=True, help="Static batch size.")
 @click.option("--parity-image", "parity_images", multiple=True, type=click.Path(dir_okay=False),
               help="Image for the parity check (repeatable; default: the training data's "
                    "val images, else toy images).")
-@click.option("--tolerance", type=float, default=1e-3, show_default=True,
+@click.option("--tolerance", type=POSITIVE, default=1e-3, show_default=True,
               help="Absolute part of the parity bound (plus 1e-4 x the largest value).")
-@click.option("--conf", type=float, default=None,
+@click.option("--conf", type=float, default=None,  # checked by check_conf: (0, 1)
               help="Operating threshold to write as metadata 'conf' (default: the checkpoint's "
                    "validation confidence of maximum mask F1).")
 @click.option("--int8", "int8_data", type=click.Path(), default=None,
@@ -35,7 +37,7 @@ import click
                    "of: every convolution, all but the input block's, all but the input "
                    "block's and the head's, whose masks match float to pixel IoU 0.9); --out "
                    "is then the int8 file.")
-@click.option("--int8-images", type=click.IntRange(min=4), default=64, show_default=True,
+@click.option("--int8-images", type=OptionInt(4), default=64, show_default=True,
               help="Calibration (and check) images for --int8.")
 def export(weights: str, out_path: str, imgsz: int | None, opset: int, dynamic: bool,
            simplify: bool, half_weights: bool, batch: int, parity_images: tuple[str, ...],

@@ -6,8 +6,11 @@ from pathlib import Path
 
 import click
 
-from skysense.commands._common import conf_option
+from skysense.commands._common import COUNT, POSITIVE, SEED, THREADS, Vector3, conf_option
 from skysense.commands.bags import BAG_OUT, write_bag
+
+#: a wind at flight level, m/s: the strongest jet streams blow at about 100 m/s
+WIND = Vector3(limit=150.0, names="N,E,D")
 
 
 @click.command("run")
@@ -38,24 +41,27 @@ from skysense.commands.bags import BAG_OUT, write_bag
     show_default=True,
     help="Pipeline YAML, or 'paper' / 'default' for the shipped ones.",
 )
-@click.option("--baseline-m", type=float, default=None, help="Override sampling.baseline_m.")
+@click.option("--baseline-m", type=POSITIVE, default=None, help="Override sampling.baseline_m.")
 @click.option(
     "--wind-ned",
+    type=WIND,
     default=None,
     metavar="N,E,D",
-    help="Known wind at flight level, m/s (north, east, down): removed from cloud motion.",
+    help="Known wind at flight level, m/s (north, east, down; each within ±150): removed "
+    "from cloud motion.",
 )
 @click.option("--out", required=True, type=click.Path(path_type=Path),
               help="Run folder to write: new, empty, or an earlier run (replaced whole, at the "
                    "end; any other folder is refused).")
-@click.option("--max-frames", type=int, default=None, help="Stop after this many frames.")
-@click.option("--threads", type=int, default=None, help="onnxruntime threads (default: all cores).")
+@click.option("--max-frames", type=COUNT, default=None, help="Stop after this many frames.")
+@click.option("--threads", type=THREADS, default=None,
+              help="onnxruntime threads (default: all cores).")
 @click.option(
     "--no-report",
     is_flag=True,
     help="Skip plots, views/*.jpg and report.html (build later with skysense report).",
 )
-@click.option("--seed", type=int, default=0, show_default=True, help="Seeds RANSAC.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seeds RANSAC.")
 @click.option(
     "--bag-out",
     type=BAG_OUT,
@@ -71,7 +77,7 @@ def run(
     baseline_m: float | None,
     out: Path,
     max_frames: int | None,
-    wind_ned: str | None,
+    wind_ned: tuple[float, float, float] | None,
     threads: int | None,
     no_report: bool,
     seed: int,
@@ -94,7 +100,6 @@ def run(
     """
     import numpy as np
 
-    from skysense.core.errors import ConfigError
     from skysense.formats import read_clip
     from skysense.inference.config import load_pipeline_config
     from skysense.inference.runner import run_clip
@@ -109,20 +114,10 @@ def run(
     if baseline_m is not None:
         overrides["sampling.baseline_m"] = baseline_m
     if wind_ned is not None:
-        try:
-            wind = [float(v) for v in wind_ned.split(",")]
-        except ValueError:
-            wind = []
-        if len(wind) != 3:
-            raise click.BadParameter(
-                f"expected three numbers N,E,D, got {wind_ned!r}", param_hint="--wind-ned"
-            )
-        overrides["wind.remove"], overrides["wind.ned_ms"] = True, wind
+        overrides["wind.remove"], overrides["wind.ned_ms"] = True, list(wind_ned)
     config = load_pipeline_config(config_path, overrides=overrides)
     clip = read_clip(clip_dir)
     segmenter = _segmenter(model, conf, threads) if source == "model" else None
-    if max_frames is not None and max_frames < 1:
-        raise ConfigError(f"--max-frames must be >= 1, got {max_frames}")
     finish = None
     if not no_report:
         from skysense.report import build_report

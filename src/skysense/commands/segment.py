@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from skysense.commands._common import COUNT, FRACTION, IOU, THREADS
+
 #: Contour colour of the paper's figures (orange), BGR.
 ORANGE_BGR = (0, 165, 255)
 DETECTIONS = "detections.csv"  #: every segment output has it
@@ -51,12 +53,13 @@ def _unique_stems(paths: list[Path]) -> list[str]:
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Output folder: masks/, overlays/ and detections.csv (new, empty, or an "
                    "earlier segment output, replaced whole at the end).")
-@click.option("--conf", type=click.FloatRange(0.0, 1.0), default=None,
+@click.option("--conf", type=FRACTION, default=None,
               help="Confidence threshold (default: the model's own, metadata 'conf'; 0.25 for "
                    "a model without one).")
-@click.option("--iou", default=0.7, show_default=True, help="NMS IoU threshold.")
-@click.option("--max-det", default=300, show_default=True, help="Instances per image at most.")
-@click.option("--threads", default=None, type=int, help="onnxruntime threads (default: all).")
+@click.option("--iou", type=IOU, default=0.7, show_default=True, help="NMS IoU threshold.")
+@click.option("--max-det", type=COUNT, default=300, show_default=True,
+              help="Instances per image at most.")
+@click.option("--threads", default=None, type=THREADS, help="onnxruntime threads (default: all).")
 def segment(model_path: str, images: tuple[str, ...], out_dir: str, conf: float | None,
             iou: float, max_det: int, threads: int | None) -> None:
     """Segment clouds in IMAGES with an ONNX model.

@@ -4,7 +4,18 @@ from __future__ import annotations
 
 import click
 
-from skysense.commands._common import SIZE, progress
+from skysense.commands._common import (
+    COUNT,
+    FRACTION_OPEN,
+    POSITIVE,
+    SEED,
+    SIZE,
+    FiniteFloat,
+    progress,
+)
+
+#: a frame rate, Hz (the scenario's own bound)
+FPS = FiniteFloat(0.0, 1000.0, low_open=True)
 
 #: render on a Dask cluster (skysense.engine); the files are those of a local render
 SCHEDULER = click.option(
@@ -30,15 +41,17 @@ def sim() -> None:
 @click.option(
     "--out", required=True, type=click.Path(file_okay=False), help="Dataset root to write."
 )
-@click.option("--n", "n", default=100, show_default=True, type=int, help="Number of images.")
+@click.option("--n", "n", default=100, show_default=True, type=COUNT, help="Number of images.")
 @click.option(
     "--size", default="800x600", show_default=True, type=SIZE, help="Image size WIDTHxHEIGHT."
 )
 @click.option(
-    "--seed", default=0, show_default=True, type=int, help="Seed; equal seeds give identical files."
+    "--seed", default=0, show_default=True, type=SEED,
+    help="Seed; equal seeds give identical files."
 )
 @click.option(
-    "--val-frac", default=0.3, show_default=True, type=float, help="Share of images in val/."
+    "--val-frac", default=0.3, show_default=True, type=FRACTION_OPEN,
+    help="Share of images in val/."
 )
 @click.option(
     "--channels",
@@ -157,14 +170,15 @@ def styles_cmd() -> None:
     help="Scenario name (configs/scenarios/NAME.yaml) or a YAML path.",
 )
 @click.option(
-    "--speed-kt", type=float, default=None, help="Ground speed in knots [default: the scenario's]."
+    "--speed-kt", type=POSITIVE, default=None,
+    help="Ground speed in knots [default: the scenario's]."
 )
-@click.option("--fps", type=float, default=None, help="Frame rate [default: the scenario's].")
+@click.option("--fps", type=FPS, default=None, help="Frame rate [default: the scenario's].")
 @click.option(
     "--size", type=SIZE, default=None, help="Image size WIDTHxHEIGHT [default: the scenario's]."
 )
-@click.option("--max-frames", type=int, default=None, help="Stop after this many frames.")
-@click.option("--seed", type=int, default=None, help="World seed [default: the scenario's].")
+@click.option("--max-frames", type=COUNT, default=None, help="Stop after this many frames.")
+@click.option("--seed", type=SEED, default=None, help="World seed [default: the scenario's].")
 @click.option(
     "--workers", default=None, type=click.IntRange(1), help="Processes [default: all cores]."
 )

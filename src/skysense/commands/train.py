@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from skysense.commands._common import COUNT
+
 
 @click.command("train")
 @click.option(
@@ -21,7 +23,7 @@ import click
     help="Dataset folder or dataset yaml (overrides the recipe's).",
 )
 @click.option(
-    "--epochs", type=click.IntRange(min=1), default=None, help="Override the recipe's epochs."
+    "--epochs", type=COUNT, default=None, help="Override the recipe's epochs."
 )
 @click.option(
     "--out",
