@@ -29,16 +29,22 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Annotated
 
 import cv2
 import numpy as np
 
-from skysense.core.errors import ConfigError, ShapeError
+from skysense.core.checks import Ge, Interval, checked
+from skysense.core.errors import ShapeError
 from skysense.formats.segmentation import Segmentation
 from skysense.metrics.matching import masks_to_boxes
 
+#: a share or a cloudiness value
+_Unit = Annotated[float, Interval(ge=0, le=1)]
+
 
 @dataclass(frozen=True)
+@checked("classical")
 class ClassicalConfig:
     """Parameters of the classical segmenter (defaults suit daylight sky images).
 
@@ -58,27 +64,18 @@ class ClassicalConfig:
         max_side: images larger than this (longest side, px) are processed downscaled.
     """
 
-    ratio_weight: float = 0.5
-    min_cloudiness: float = 0.7
-    min_separation: float = 0.15
-    unimodal_threshold: float = 0.8
-    detail_window: int = 9
-    max_detail: float = 0.08
-    min_texture: float = 0.0
-    min_area_frac: float = 0.0005
-    min_area_px: int = 16
-    open_radius: int = 1
-    max_hole_frac: float = 0.001
-    max_side: int = 1024
-
-    def __post_init__(self) -> None:
-        for name in ("ratio_weight", "min_cloudiness", "unimodal_threshold", "min_area_frac",
-                     "max_hole_frac"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ConfigError(f"{name} must be in [0, 1], got {v}")
-        if self.detail_window < 3 or self.max_side < 32 or self.open_radius < 0:
-            raise ConfigError("detail_window must be >= 3, max_side >= 32, open_radius >= 0")
+    ratio_weight: _Unit = 0.5
+    min_cloudiness: _Unit = 0.7
+    min_separation: _Unit = 0.15
+    unimodal_threshold: _Unit = 0.8
+    detail_window: Annotated[int, Interval(ge=3, le=255)] = 9
+    max_detail: Annotated[float, Ge(0)] = 0.08
+    min_texture: Annotated[float, Ge(0)] = 0.0
+    min_area_frac: _Unit = 0.0005
+    min_area_px: Annotated[int, Ge(0)] = 16
+    open_radius: Annotated[int, Interval(ge=0, le=100)] = 1
+    max_hole_frac: _Unit = 0.001
+    max_side: Annotated[int, Interval(ge=32, le=16384)] = 1024
 
 
 def cloudiness_map(image: np.ndarray, ratio_weight: float = 0.5) -> tuple[np.ndarray, np.ndarray]:

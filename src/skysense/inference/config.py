@@ -10,204 +10,162 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
 
+from skysense.core.checks import Ge, Gt, Interval, Len, OneOf, checked
 from skysense.core.config import load_config
 from skysense.core.errors import ConfigError
 from skysense.core.paths import config_path, known_configs
 from skysense.inference.wind_filter import WindEstimateConfig
 
-#: where the shipped configurations live (the repository's ``configs/pipeline``).
+#: the frame versions and detectors the feature ensemble knows
+IMAGES = ("raw", "clahe", "blur")
+DETECTORS = ("shi_tomasi", "orb")
+_Image = Annotated[str, OneOf(*IMAGES)]
+_Detector = Annotated[str, OneOf(*DETECTORS)]
+#: a wind component, m/s (as a scenario's ``wind_ned_ms``)
+_WindMs = Annotated[float, Interval(ge=-100, le=100)]
 
 
 @dataclass(frozen=True)
+@checked("sampling")
 class SamplingConfig:
     """When a frame becomes a sample frame: after ``baseline_m`` of camera travel (paper 2.3.3)."""
 
-    baseline_m: float = 200.0
-
-    def __post_init__(self) -> None:
-        if not self.baseline_m > 0:
-            raise ConfigError(f"sampling.baseline_m must be > 0, got {self.baseline_m}")
+    baseline_m: Annotated[float, Gt(0)] = 200.0
 
 
 @dataclass(frozen=True)
+@checked("features")
 class FeaturesConfig:
     """The detector ensemble: Shi–Tomasi and ORB on the raw, CLAHE and blurred frame (2.3.3)."""
 
-    images: tuple[str, ...] = ("raw", "clahe", "blur")
-    detectors: tuple[str, ...] = ("shi_tomasi", "orb")
-    shi_tomasi_max_corners: int = 400
-    shi_tomasi_quality: float = 0.01
-    shi_tomasi_min_distance_px: float = 7.0
-    shi_tomasi_block_size: int = 7
-    orb_features: int = 400
-    orb_fast_threshold: int = 10
-    clahe_clip: float = 2.0
-    clahe_tile: int = 8
-    blur_ksize: int = 5
-    mask_erode_px: int = 0
-    max_per_frame: int = 2000
+    images: Annotated[tuple[_Image, ...], Len(1)] = IMAGES
+    detectors: Annotated[tuple[_Detector, ...], Len(1)] = DETECTORS
+    shi_tomasi_max_corners: Annotated[int, Interval(ge=1, le=100_000)] = 400
+    shi_tomasi_quality: Annotated[float, Interval(gt=0, lt=1)] = 0.01
+    shi_tomasi_min_distance_px: Annotated[float, Ge(0)] = 7.0
+    shi_tomasi_block_size: Annotated[int, Interval(ge=1, le=99)] = 7
+    orb_features: Annotated[int, Interval(ge=1, le=100_000)] = 400
+    orb_fast_threshold: Annotated[int, Interval(ge=0, le=255)] = 10
+    clahe_clip: Annotated[float, Interval(gt=0, le=1000)] = 2.0
+    clahe_tile: Annotated[int, Interval(ge=1, le=256)] = 8
+    blur_ksize: Annotated[int, Interval(ge=1, le=99)] = 5
+    mask_erode_px: Annotated[int, Interval(ge=0, le=1000)] = 0
+    max_per_frame: Annotated[int, Interval(ge=1, le=1_000_000)] = 2000
 
     def __post_init__(self) -> None:
-        bad = [i for i in self.images if i not in ("raw", "clahe", "blur")]
-        if bad or not self.images:
-            raise ConfigError(
-                "features.images must be a non-empty subset of raw, clahe, blur; "
-                f"got {list(self.images)}"
-            )
-        bad = [d for d in self.detectors if d not in ("shi_tomasi", "orb")]
-        if bad or not self.detectors:
-            raise ConfigError(
-                "features.detectors must be a non-empty subset of shi_tomasi, orb; "
-                f"got {list(self.detectors)}"
-            )
-        if self.blur_ksize < 1 or self.blur_ksize % 2 == 0:
-            raise ConfigError(f"features.blur_ksize must be odd and >= 1, got {self.blur_ksize}")
+        if self.blur_ksize % 2 == 0:  # OpenCV's Gaussian kernels have a centre pixel
+            raise ConfigError(f"features.blur_ksize must be odd, got {self.blur_ksize}")
 
 
 @dataclass(frozen=True)
+@checked("tracking")
 class TrackingConfig:
     """Parallel feature tracks followed by pyramidal Lucas–Kanade between sample frames."""
 
-    max_tracks: int = 10
-    max_frames_per_track: int = 10
-    lk_window_px: int = 21
-    lk_levels: int = 4
-    lk_iterations: int = 30
-    forward_backward_px: float = (
+    max_tracks: Annotated[int, Interval(ge=1, le=100_000)] = 10
+    max_frames_per_track: Annotated[int, Interval(ge=2, le=10_000)] = 10
+    lk_window_px: Annotated[int, Interval(ge=3, le=511)] = 21
+    lk_levels: Annotated[int, Interval(ge=0, le=10)] = 4
+    lk_iterations: Annotated[int, Interval(ge=1, le=1000)] = 30
+    forward_backward_px: Annotated[float, Ge(0)] = (
         0.0  #: > 0 drops features whose back-tracked position misses by more
     )
 
-    def __post_init__(self) -> None:
-        if self.max_tracks < 1 or self.max_frames_per_track < 2:
-            raise ConfigError("tracking.max_tracks must be >= 1 and max_frames_per_track >= 2")
-
 
 @dataclass(frozen=True)
+@checked("filters")
 class FiltersConfig:
     """2D filters in the image plane (2.3.4): contour filter and homography RANSAC."""
 
     contour: bool = True
     ransac: bool = True
-    ransac_px: float = 10.0
+    ransac_px: Annotated[float, Gt(0)] = 10.0
     #: > 0 merges features of different tracks that lie within this many pixels (DESIGN.md extra).
-    merge_duplicates_px: float = 0.0
+    merge_duplicates_px: Annotated[float, Ge(0)] = 0.0
     #: > 0: where a cloud of the previous sample frame lost area in the new mask, the contour
     #: filter also keeps its warped previous mask, for at most this many frames in a row
     #: (``mask_memory``; a segmenter's mask that flickers no longer empties the tracks).
-    mask_hold_frames: int = 0
+    mask_hold_frames: Annotated[int, Interval(ge=0, le=254)] = 0
     #: the share of a previous cloud region's area that must be missing to carry it.
-    mask_hold_min_loss: float = 0.3
+    mask_hold_min_loss: Annotated[float, Interval(gt=0, le=1)] = 0.3
     #: > 0 grows every cloud mask by this many pixels before features are found and filtered
     #: (a segmenter's mask that misses the rim, where the corners are).
-    mask_dilate_px: int = 0
-
-    def __post_init__(self) -> None:
-        if self.mask_dilate_px < 0:
-            raise ConfigError(f"filters.mask_dilate_px must be >= 0, got {self.mask_dilate_px}")
-        hold, loss = self.mask_hold_frames, self.mask_hold_min_loss
-        if not 0 <= hold <= 254 or not 0 < loss <= 1:  # ages are uint8, 255 is "no cloud"
-            raise ConfigError(
-                "filters.mask_hold_frames must be in 0 … 254 and filters.mask_hold_min_loss "
-                f"in (0, 1]; got {hold} and {loss}"
-            )
+    mask_dilate_px: Annotated[int, Interval(ge=0, le=1000)] = 0
 
 
 @dataclass(frozen=True)
+@checked("triangulation")
 class TriangulationConfig:
     """N-view triangulation per track (2.3.5) and the pose reference it uses."""
 
     #: False: poses relative to the first sample frame, as the paper; True: absolute poses.
     absolute_poses: bool = False
     refine: bool = True
-    refine_iterations: int = 3
+    refine_iterations: Annotated[int, Interval(ge=0, le=100)] = 3
     #: > 0 holds back points whose rays meet at a smaller angle (clouds near the focus of
     #: expansion triangulate badly, paper section 4.2).
-    min_angle_deg: float = 0.0
+    min_angle_deg: Annotated[float, Interval(ge=0, lt=180)] = 0.0
     #: > 0: the speed (m/s) at which cloud surface features may slide over the cloud (its
     #: evolution); points whose views' baseline grew across their ray so slowly that such a
     #: slide would cost more than ``max_drift_range_error`` of their range are held back
     #: (``triangulation.cross_speeds``). 0: off.
-    surface_drift_ms: float = 0.0
-    max_drift_range_error: float = 0.1
+    surface_drift_ms: Annotated[float, Ge(0)] = 0.0
+    max_drift_range_error: Annotated[float, Interval(gt=0, le=1)] = 0.1
     #: > 0: each point takes the median range of its image neighbours within this radius
     #: (``inference/range_smoothing.py``: an evolving cloud surface biases each track's range
     #: by its own slide); 0 keeps every point where its track put it (the paper).
-    range_median_px: float = 0.0
-    range_median_min_points: int = 5
-    range_median_gate: float = 0.3
-
-    def __post_init__(self) -> None:
-        if self.surface_drift_ms < 0 or not 0 < self.max_drift_range_error <= 1:
-            raise ConfigError(
-                "triangulation.surface_drift_ms must be >= 0 and max_drift_range_error in "
-                f"(0, 1]; got {self.surface_drift_ms} and {self.max_drift_range_error}"
-            )
-        if self.range_median_px < 0 or self.range_median_min_points < 1 or not (
-            0 < self.range_median_gate <= 1
-        ):
-            raise ConfigError(
-                "triangulation.range_median_px must be >= 0, range_median_min_points >= 1 and "
-                f"range_median_gate in (0, 1]; got {self.range_median_px}, "
-                f"{self.range_median_min_points} and {self.range_median_gate}"
-            )
+    range_median_px: Annotated[float, Ge(0)] = 0.0
+    range_median_min_points: Annotated[int, Interval(ge=1, le=100_000)] = 5
+    range_median_gate: Annotated[float, Interval(gt=0, le=1)] = 0.3
 
 
 @dataclass(frozen=True)
+@checked("plausibility")
 class PlausibilityConfig:
     """Checks on triangulated points (2.3.6)."""
 
-    max_reprojection_px: float = 10.0
-    max_range_m: float = 20000.0
+    max_reprojection_px: Annotated[float, Gt(0)] = 10.0
+    max_range_m: Annotated[float, Gt(0)] = 20000.0
     #: not None: where the clip gives the ground's height (clip.yaml ``terrain_alt_m``), points
     #: lower than this many metres above it are dropped: a segmenter's false positive on snow,
     #: glare or a field is triangulated correctly, on the ground. None (or no terrain): off.
-    min_height_above_terrain_m: float | None = None
-
-    def __post_init__(self) -> None:
-        h = self.min_height_above_terrain_m
-        if h is not None and not (isinstance(h, (int, float)) and 0 <= h < 10_000):
-            raise ConfigError(
-                "plausibility.min_height_above_terrain_m must be null or in [0, 10000) m, "
-                f"got {h!r}"
-            )
+    min_height_above_terrain_m: Annotated[float, Interval(ge=0, lt=10_000)] | None = None
 
 
 @dataclass(frozen=True)
+@checked("cluster")
 class ClusterConfig:
     """DBSCAN outlier removal (2.3.7); the paper gives no parameters, these fit 300 m cells."""
 
     enabled: bool = True
-    eps_m: float = 300.0
-    min_samples: int = 5
+    eps_m: Annotated[float, Gt(0)] = 300.0
+    min_samples: Annotated[int, Interval(ge=1, le=100_000)] = 5
 
 
 @dataclass(frozen=True)
+@checked("grid")
 class GridConfig:
     """The occupancy grids' update rule (2.3.8, equations 3–4) and their bounds."""
 
-    cell_m: float = 300.0
-    full_evidence_points: int = 20
-    gain: float = 0.25
-    decay: float = 0.75
-    occupied: float = 0.5
+    cell_m: Annotated[float, Gt(0)] = 300.0
+    full_evidence_points: Annotated[int, Interval(ge=1, le=1_000_000)] = 20
+    gain: Annotated[float, Interval(gt=0, le=1)] = 0.25
+    decay: Annotated[float, Interval(ge=0, le=1)] = 0.75
+    occupied: Annotated[float, Interval(gt=0, lt=1)] = 0.5
     #: False: every cell without points decays (the paper); True: only cells the camera could see.
     decay_visible_only: bool = False
     #: True: the 2D grid marks free and occluded/outside-FOV cells (the paper's figure 3a colours).
     free_occluded_2d: bool = False
     #: cells below this probability are dropped, and cells farther than ``extent_m`` from the
     #: aircraft (horizontally) too: the grid's memory stays bounded over a long flight.
-    min_p: float = 1e-3
-    extent_m: float = 30000.0
-
-    def __post_init__(self) -> None:
-        if not self.cell_m > 0 or self.full_evidence_points < 1:
-            raise ConfigError("grid.cell_m must be > 0 and grid.full_evidence_points >= 1")
-        if not (0 < self.gain <= 1 and 0 <= self.decay <= 1 and 0 < self.occupied < 1):
-            raise ConfigError("grid.gain in (0, 1], grid.decay in [0, 1], grid.occupied in (0, 1)")
+    min_p: Annotated[float, Interval(ge=0, lt=1)] = 1e-3
+    extent_m: Annotated[float, Gt(0)] = 30000.0
 
 
 @dataclass(frozen=True)
+@checked("wind")
 class WindConfig:
     """The wind at the clouds' level, removed from cloud motion before triangulation.
 
@@ -218,11 +176,12 @@ class WindConfig:
     """
 
     remove: bool = False
-    ned_ms: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    ned_ms: tuple[_WindMs, _WindMs, _WindMs] = (0.0, 0.0, 0.0)
     estimate: WindEstimateConfig = field(default_factory=WindEstimateConfig)
 
 
 @dataclass(frozen=True)
+@checked("adjustment")
 class AdjustmentConfig:
     """The sliding-window bundle adjustment (``adjustment``): the last ``window`` sample frames'
     poses and the tracks' points refined together, the INS poses as priors.
@@ -234,30 +193,19 @@ class AdjustmentConfig:
     """
 
     enabled: bool = False
-    window: int = 10
-    loss_px: float = 1.0
-    max_points_per_track: int = 40
-    max_iterations: int = 20
+    window: Annotated[int, Interval(ge=2, le=1000)] = 10
+    loss_px: Annotated[float, Gt(0)] = 1.0
+    max_points_per_track: Annotated[int, Interval(ge=1, le=10_000)] = 40
+    max_iterations: Annotated[int, Interval(ge=1, le=10_000)] = 20
     estimate_time_offset: bool = False
-    time_offset_sigma_s: float = 0.1
-    position_sigma_m: float | None = None
-    attitude_sigma_deg: float | None = None
-    min_interval_s: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.min_interval_s < 0:
-            raise ConfigError(f"adjustment.min_interval_s must be >= 0, got {self.min_interval_s}")
-        if self.window < 2 or self.max_points_per_track < 1 or self.max_iterations < 1:
-            raise ConfigError(
-                "adjustment.window must be >= 2, max_points_per_track and max_iterations >= 1"
-            )
-        sig = [self.loss_px, self.time_offset_sigma_s]
-        sig += [v for v in (self.position_sigma_m, self.attitude_sigma_deg) if v is not None]
-        if not all(v > 0 for v in sig):
-            raise ConfigError("adjustment: loss_px and every sigma must be > 0")
+    time_offset_sigma_s: Annotated[float, Gt(0)] = 0.1
+    position_sigma_m: Annotated[float, Gt(0)] | None = None
+    attitude_sigma_deg: Annotated[float, Gt(0)] | None = None
+    min_interval_s: Annotated[float, Ge(0)] = 0.0
 
 
 @dataclass(frozen=True)
+@checked()
 class PipelineConfig:
     """The whole estimation pipeline (DESIGN.md "The estimation pipeline")."""
 
@@ -300,4 +248,9 @@ def load_pipeline_config(
     Raises:
         ConfigError: missing file, unknown key (with "did you mean"), wrong type or value.
     """
-    return load_config(resolve_config_path(path_or_name), PipelineConfig, overrides=overrides)
+    hint = "or use the paper config: --config paper (shipped: {})".format(
+        ", ".join(known_configs("pipeline"))
+    )
+    return load_config(
+        resolve_config_path(path_or_name), PipelineConfig, overrides=overrides, empty_hint=hint
+    )

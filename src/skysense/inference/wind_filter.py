@@ -13,12 +13,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 
-from skysense.core.checks import check_range, check_shape
-from skysense.core.errors import ConfigError
+from skysense.core.checks import Ge, Gt, Interval, check_range, check_shape, checked
 
 if TYPE_CHECKING:  # annotations only: wind_estimate re-exports this module (no import cycle)
     from skysense.inference.wind_estimate import WindMeasurement
@@ -28,6 +27,7 @@ CHI2_3DOF_999 = 16.27
 
 
 @dataclass(frozen=True)
+@checked("wind.estimate")
 class WindEstimateConfig:
     """Estimating the wind from the tracks (the ``wind`` section's estimation knobs).
 
@@ -62,46 +62,18 @@ class WindEstimateConfig:
     """
 
     enabled: bool = False
-    huber_px: float = 1.0
-    iterations: int = 3
-    vertical_sigma_ms: float = 0.05
-    prior_sigma_ms: float = 5.0
-    process_sigma_ms_per_sqrt_s: float = 0.05
-    min_points: int = 20
-    min_views: int = 3
-    gate_chi2: float = CHI2_3DOF_999
-    along_track_sigma_ms: float | None = None
-    floor_sigma_m: float = 0.0
-    min_interval_s: float = 0.0
+    huber_px: Annotated[float, Gt(0)] = 1.0
+    iterations: Annotated[int, Interval(ge=1, le=20)] = 3
+    vertical_sigma_ms: Annotated[float, Gt(0)] = 0.05
+    prior_sigma_ms: Annotated[float, Gt(0)] = 5.0
+    process_sigma_ms_per_sqrt_s: Annotated[float, Ge(0)] = 0.05
+    min_points: Annotated[int, Interval(ge=2, le=1_000_000)] = 20
+    min_views: Annotated[int, Interval(ge=3, le=10_000)] = 3
+    gate_chi2: Annotated[float, Gt(0)] = CHI2_3DOF_999
+    along_track_sigma_ms: Annotated[float, Gt(0)] | None = None
+    floor_sigma_m: Annotated[float, Ge(0)] = 0.0
+    min_interval_s: Annotated[float, Ge(0)] = 0.0
     adjusted_poses: bool = False
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ConfigError(f"wind.estimate.enabled must be true or false, got {self.enabled!r}")
-        for name in ("iterations", "min_points", "min_views"):
-            if not isinstance(getattr(self, name), int) or isinstance(getattr(self, name), bool):
-                raise ConfigError(
-                    f"wind.estimate.{name} must be an integer, got {getattr(self, name)!r}"
-                )
-        check_range(self.huber_px, "wind.estimate.huber_px", low=0, low_open=True)
-        check_range(self.iterations, "wind.estimate.iterations", low=1, high=20)
-        check_range(self.vertical_sigma_ms, "wind.estimate.vertical_sigma_ms", low=0, low_open=True)
-        check_range(self.prior_sigma_ms, "wind.estimate.prior_sigma_ms", low=0, low_open=True)
-        check_range(
-            self.process_sigma_ms_per_sqrt_s, "wind.estimate.process_sigma_ms_per_sqrt_s", low=0
-        )
-        check_range(self.min_points, "wind.estimate.min_points", low=2)
-        check_range(self.min_views, "wind.estimate.min_views", low=3)
-        check_range(self.gate_chi2, "wind.estimate.gate_chi2", low=0, low_open=True)
-        check_range(self.floor_sigma_m, "wind.estimate.floor_sigma_m", low=0)
-        check_range(self.min_interval_s, "wind.estimate.min_interval_s", low=0)
-        if self.along_track_sigma_ms is not None:
-            check_range(
-                self.along_track_sigma_ms,
-                "wind.estimate.along_track_sigma_ms",
-                low=0,
-                low_open=True,
-            )
 
 
 def with_floor(measurement: WindMeasurement, floor_sigma_ms: float) -> WindMeasurement:
