@@ -143,9 +143,9 @@ def test_cli_clip_and_bad_input(tmp_path: Path, capsys):
         ]
     )
     assert rc == 0 and len(read_clip(out)) == 2
-    assert main(["sim", "clip", "--speed-kt", "-1", "--out", str(tmp_path / "d")]) == 1
+    assert main(["sim", "clip", "--speed-kt", "-1", "--out", str(tmp_path / "d")]) == 2  # usage
     err = capsys.readouterr().err
-    assert "speed_kt must be > 0" in err and "Traceback" not in err
+    assert "--speed-kt must be a finite number > 0" in err and "Traceback" not in err
     assert not (tmp_path / "d").exists()
     assert main(["sim", "clip", "--size", "banana", "--out", str(tmp_path / "d")]) == 2
 

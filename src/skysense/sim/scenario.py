@@ -376,37 +376,72 @@ def load_scenario(name_or_path: str | Path | dict, **overrides: object) -> Scena
         raise
 
 
-def _frame_count(s: Scenario) -> int:
+#: the most frames a clip may have (a day's flight at 10 fps is 864,000): a scenario that
+#: would render more is refused, before anything is rendered, unless max_frames bounds it
+MAX_CLIP_FRAMES = 1_000_000
+
+
+def _frames_to_end(s: Scenario) -> float:
     """Frames to the end distance, or until the aircraft is past every box's far side (with a
-    weave, at least that far: its along-track progress is bounded below, not integrated)."""
+    weave, at least that far: its along-track progress is bounded below, not integrated);
+    a float, so that a crawl (``speed_kt: 0.001``) gives a large number, not an overflow."""
     # a weave progresses along track at cos(amplitude) of the speed at worst
     speed = s.speed_ms * np.cos(np.radians(s.weave.amplitude_deg))
     if s.end_distance_m is not None:
-        return int(np.floor((s.start_distance_m - s.end_distance_m) / speed * s.fps)) + 1
-    centers = s.box_centers()
-    ahead, _ = s.heading_vectors()
-    reach = max(
-        float((ctr @ ahead) + np.linalg.norm(c.size_m) / 2)
-        for c, ctr in zip(s.clouds, centers, strict=True)
-    )
-    return int(np.ceil(max(reach, 0.0) / speed * s.fps)) + 1
+        dist = s.start_distance_m - s.end_distance_m
+    else:
+        centers = s.box_centers()
+        ahead, _ = s.heading_vectors()
+        dist = max(
+            float((ctr @ ahead) + np.linalg.norm(c.size_m) / 2)
+            for c, ctr in zip(s.clouds, centers, strict=True)
+        )
+    dist = max(float(dist), 0.0)
+    if dist == 0.0:
+        return 1.0
+    with np.errstate(divide="ignore", over="ignore"):
+        frames = dist / speed * s.fps if speed > 0 else np.inf
+    return (np.floor(frames) if s.end_distance_m is not None else np.ceil(frames)) + 1.0
+
+
+def _frame_count(s: Scenario) -> int:
+    """The frames a clip of ``s`` renders at most: to its end, cut at ``max_frames``.
+
+    Raises:
+        ConfigError: more than ``MAX_CLIP_FRAMES`` frames, naming what to change.
+    """
+    n = _frames_to_end(s)
+    if s.max_frames is not None:
+        n = min(n, float(s.max_frames))
+    if not n <= MAX_CLIP_FRAMES:
+        shown = f"{n:,.0f}" if n < 1e15 else f"{n:.3g}"
+        raise ConfigError(
+            f"scenario {s.name!r}: the clip would have {shown} frames "
+            f"({s.start_distance_m:g} m at {s.speed_kt:g} kt and {s.fps:g} fps), more than the "
+            f"{MAX_CLIP_FRAMES:,} allowed: "
+            "set max_frames (--max-frames), end_distance_m or a higher speed_kt"
+        )
+    return int(n)
 
 
 def scenario_duration_bound(s: Scenario) -> float:
     """The latest frame time a clip of ``s`` can have, s (before cutting at the view)."""
-    n = _frame_count(s)
-    if s.max_frames is not None:
-        n = min(n, s.max_frames)
-    return (n - 1) / s.fps
+    return (_frame_count(s) - 1) / s.fps
 
 
 def scenario_frame_times(s: Scenario, world_visible: object = None) -> np.ndarray:
     """Frame times from t = 0 until the end distance, the clouds leaving view, or max_frames.
 
+    The frame count is cut at ``max_frames`` before the view is looked at, so the search for
+    the last frame with a cloud in view steps over at most the frames that will be rendered.
+
     Args:
         s: the scenario.
         world_visible: a callable ``t -> bool`` saying whether any cloud is in view at t; used
             when ``end_distance_m`` is null.
+
+    Raises:
+        ConfigError: the clip would have more than ``MAX_CLIP_FRAMES`` frames.
     """
     dt = 1.0 / s.fps
     n = _frame_count(s)
@@ -414,6 +449,4 @@ def scenario_frame_times(s: Scenario, world_visible: object = None) -> np.ndarra
         # cut at the last frame in which a cloud is visible
         while n > 1 and not world_visible((n - 1) * dt):
             n -= 1
-    if s.max_frames is not None:
-        n = min(n, s.max_frames)
     return np.arange(n) * dt
