@@ -19,6 +19,7 @@ from skysense.bags.camera import camera_from_info, same_camera
 from skysense.bags.plan import ImportOptions, Plan
 from skysense.bags.problems import ProblemLog
 from skysense.bags.roles import read_sample, sample_stamp
+from skysense.formats.images import lossy_format
 from skysense.geometry.camera import Camera
 
 
@@ -83,13 +84,15 @@ def _image_bytes(msg: object, msgtype: str, encode: bool) -> tuple[bytes, str, t
 def _mask_png(msg: object, msgtype: str) -> bytes:
     import cv2
 
+    lossy = False
     if msgtype == m.COMPRESSED:
         data, _, _ = m.compressed_payload(msg)
         img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+        lossy = lossy_format(data) is not None  # by content, as formats.images reads masks
     else:
         img = m.image_array(msg)
         img = img if img.ndim == 2 else img[..., 0]
-    return m.encode_png(((img > 0) * 255).astype(np.uint8))
+    return m.encode_png(((img >= 128 if lossy else img > 0) * 255).astype(np.uint8))
 
 
 def collect(

@@ -9,12 +9,17 @@ all rely on):
   to 8 bits (a silent ``>> 8`` or rescale would crush a 14-bit infrared range).
 - masks: nonzero = cloud (DESIGN.md), so 0/255 and 0/1 masks read the same; a 16-bit mask
   works the same way; a colour mask is cloud where any colour channel is nonzero (an alpha
-  channel is ignored: an opaque alpha would make every pixel cloud); a JPEG mask is
-  thresholded at half range because lossy compression leaves small nonzero noise (HYTA's
-  JPEG ground truths read right this way).
+  channel is ignored: an opaque alpha would make every pixel cloud).
+- lossy masks: whether a mask is lossy is decided by its bytes, not its name (a JPEG saved
+  as ``.png`` is still a JPEG; :func:`lossy_format`). A lossy (JPEG or lossy WebP) mask is
+  read as a 0/255 mask thresholded at half range, because compression leaves small nonzero
+  noise around every edge (nonzero-is-cloud made 1.3x the cloud pixels of HYTA-like maps;
+  HYTA publishes its ground truths as JPEG, so refusing them would refuse a real set). One
+  that is not empty but has no pixel at half range (a 0/1 or class-index mask saved as JPEG)
+  is refused: the threshold would silently read it as cloudless.
 - named mask values (:func:`read_mask_values`): a dataset may say which value is cloud
   (``cloud_value``) and which counts in no metric (``ignore_value``, e.g. the area outside a
-  fisheye lens circle). Those are exact values, so they need a lossless mask: a JPEG mask
+  fisheye lens circle). Those are exact values, so they need a lossless mask: a lossy mask
   with either is refused rather than guessed at.
 - a missing file, a broken symlink, a zero-byte file, a file OpenCV cannot decode, a PNG
   without its ``IEND`` chunk or a JPEG without its end-of-image marker (truncated downloads:
@@ -77,8 +82,38 @@ def _check_complete(head: bytes, tail: bytes, path: Path) -> None:
             raise DataError("truncated JPEG (no end-of-image marker)", path)
 
 
+def lossy_format(head: bytes) -> str | None:
+    """The lossy format a file's first bytes announce ("JPEG", "lossy WebP"), or None.
+
+    Sniffed by content, as frames are (a suffix says nothing about the bytes). WebP is a RIFF
+    container whose image chunk is ``VP8 `` (lossy) or ``VP8L`` (lossless); an extended file
+    (``VP8X``) is walked to its image chunk. Hand-written: neither OpenCV nor the stdlib
+    reports which codec a file holds. Other lossy codecs OpenCV may decode (JPEG 2000) are not
+    recognised and read as lossless.
+
+    Args:
+        head: the file's first bytes (64 are enough for JPEG and simple WebP files; pass the
+            whole file for an extended WebP).
+    """
+    if head.startswith(b"\xff\xd8\xff"):
+        return "JPEG"
+    if head[:4] == b"RIFF" and head[8:12] == b"WEBP":
+        at = 12
+        while at + 8 <= len(head):
+            kind, size = head[at:at + 4], struct.unpack("<I", head[at + 4:at + 8])[0]
+            if kind == b"VP8 ":
+                return "lossy WebP"
+            if kind == b"VP8L":
+                return None
+            at += 8 + size + (size & 1)  # RIFF chunks are padded to an even size
+    return None
+
+
 def _decode(path: Path) -> np.ndarray:
-    data = _read_bytes(path)
+    return _decode_data(_read_bytes(path), path)
+
+
+def _decode_data(data: bytes, path: Path) -> np.ndarray:
     _check_complete(data[:16], data[-1024:], path)
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if img is None:
@@ -141,27 +176,40 @@ def read_mask_values(
         No pixel is both: an ignored pixel is not cloud, even where it is nonzero.
 
     Raises:
-        DataError: what :func:`read_mask` refuses; a named value on a JPEG mask; a value
-            the mask's bit depth cannot hold (300 in an 8-bit mask).
+        DataError: what :func:`read_mask` refuses; a named value on a lossy (JPEG, WebP)
+            mask; a lossy mask with no pixel at half range; a value the mask's bit depth
+            cannot hold (300 in an 8-bit mask).
     """
     path = Path(path)
-    m = _decode(path)
+    data = _read_bytes(path)
+    m = _decode_data(data, path)
     if m.dtype not in (np.uint8, np.uint16):
         raise DataError(f"{m.dtype} mask: expected an 8- or 16-bit integer image", path)
     if m.ndim == 3:
         m = m[:, :, :3].max(axis=2)
     named = {k: v for k, v in (("cloud_value", cloud_value), ("ignore_value", ignore_value))
              if v is not None}
-    lossy = path.suffix.lower() in (".jpg", ".jpeg")
+    codec = lossy_format(data)
+    lossy = codec is not None
     if named and lossy:
-        raise DataError(f"{', '.join(named)} needs a lossless mask: JPEG compression blurs "
+        raise DataError(f"{', '.join(named)} needs a lossless mask: {codec} compression blurs "
                         "exact values; store the masks as PNG", path)
     top = int(np.iinfo(m.dtype).max)
     for key, v in named.items():
         if v > top:
             raise DataError(f"{key} is {v} but this mask is {8 * m.itemsize}-bit "
                             f"(values 0..{top})", path)
+    peak = int(m.max())
+    if lossy and 0 < peak < _half_range(m.dtype):
+        raise DataError(f"{codec} mask with no value at half range (largest {peak}): a lossy "
+                        "mask is read as 0/255 and thresholded, which would find no cloud; "
+                        "store the masks as PNG", path)
     return mask_classes(m, cloud_value, ignore_value, lossy)
+
+
+def _half_range(dtype: np.dtype) -> int:
+    """The cloud threshold of a lossy mask: 128 for 8 bits, 32768 for 16."""
+    return (int(np.iinfo(dtype).max) + 1) // 2
 
 
 def mask_classes(
@@ -169,13 +217,13 @@ def mask_classes(
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Cloud and ignore maps of a decoded (H, W) integer mask (the rule of read_mask_values).
 
-    ``lossy`` (a JPEG mask without named values) thresholds cloud at half range.
+    ``lossy`` (a JPEG or lossy WebP mask without named values) thresholds cloud at half range.
     """
     ignore = None if ignore_value is None else raw == ignore_value
     if cloud_value is not None:
         cloud = raw == cloud_value
     elif lossy:
-        cloud = raw >= (128 if raw.dtype == np.uint8 else 32768)
+        cloud = raw >= _half_range(raw.dtype)
     else:
         cloud = raw != 0
     if ignore is not None:
