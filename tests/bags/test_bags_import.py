@@ -135,8 +135,9 @@ def test_problems_one_line_each_exit_1_nothing_written(tmp_path: Path, flight, c
     out = tmp_path / "clip"
     assert main(["data", "import-bag", str(bag), "--out", str(out)]) == 1
     cap = capsys.readouterr()
-    lines = cap.out.strip().splitlines()
-    assert len(lines) == 3, lines
+    assert cap.out == ""  # problems are diagnostics: all on stderr, the count last
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 4 and lines.pop() == f"3 problem(s) in {bag}; nothing written", lines
     assert all(line.startswith(f"{bag}: ") for line in lines)
     missing, gap, order = sorted(
         lines, key=lambda s: ("is not in the bag" not in s, "no message for" not in s)
@@ -145,7 +146,7 @@ def test_problems_one_line_each_exit_1_nothing_written(tmp_path: Path, flight, c
     assert "--imu-topic" in missing and "/ins/fix [sensor_msgs/msg/NavSatFix]" in missing
     assert "topic /ins/fix" in gap and "no message for 2.02 s" in gap and "frames 5-25" in gap
     assert "topic /camera/image_raw: image 15 is out of order" in order
-    assert "3 problem(s)" in cap.err and "Traceback" not in cap.err
+    assert "Traceback" not in cap.err
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["flight"]
 
 

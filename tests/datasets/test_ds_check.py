@@ -15,9 +15,18 @@ from skysense.datasets.check import first_problems
 
 
 def _run(capsys, *args):
+    """Exit code and the verdict: the summary (stdout) on a pass, else the problem lines.
+
+    Problems go to stderr with their count last, and nothing to stdout.
+    """
     rc = main(["data", "check", *map(str, args)])
-    out = capsys.readouterr()
-    return rc, out.out
+    cap = capsys.readouterr()
+    if rc == 0:
+        return rc, cap.out
+    assert cap.out == "", cap.out
+    lines = cap.err.strip().splitlines()
+    assert lines[-1] == f"{len(lines) - 1} problem(s) in {args[0]}", cap.err
+    return rc, "\n".join(lines[:-1])
 
 
 def _plant(root):

@@ -76,5 +76,5 @@ def test_broken_coco_references_are_named(tmp_path: Path, capsys) -> None:
     data["images"][1]["file_name"] = "missing.png"
     ann.write_text(json.dumps(data))
     assert main(["data", "check", str(coco_dir)]) == 1
-    out = capsys.readouterr().out
+    out = capsys.readouterr().err  # problems go to stderr
     assert "category_id 99 is not in categories" in out and "'missing.png'" in out, out

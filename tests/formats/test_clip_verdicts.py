@@ -103,9 +103,11 @@ ACCEPTED = {
 
 
 def _check(clip: Path, capsys) -> tuple[int, str]:
+    """Exit code and the verdict: the summary (stdout) on a pass, the problems (stderr) else."""
     capsys.readouterr()
     rc = main(["data", "check", str(clip)])
-    return rc, capsys.readouterr().out
+    cap = capsys.readouterr()
+    return rc, cap.out if rc == 0 else cap.err
 
 
 def _run(clip: Path, out: Path, capsys) -> tuple[int, str]:

@@ -1,8 +1,9 @@
 """What is wrong with a bag, collected whole before anything is written.
 
-An import reports every problem it finds, one line each (as ``skysense data check`` does), and
-fails once at the end with all of them; a problem that repeats on many messages (every image
-of a wrong encoding) is listed a few times and then counted, so the list stays readable.
+An import reports every problem it finds, one line each on stderr (as ``skysense data check``
+does), and fails once at the end with all of them; a problem that repeats on many messages
+(every image of a wrong encoding) is listed a few times and then counted, so the list stays
+readable.
 """
 
 from __future__ import annotations

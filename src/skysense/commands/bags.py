@@ -202,8 +202,8 @@ def import_bag_cmd(bag: Path, out: Path, mapping: Path | None, **kw) -> None:
     try:
         s = import_bag(bag, out, opts, mapping=mapping)
     except BagProblems as exc:
-        for p in exc.problems:
-            click.echo(str(p))
+        for p in exc.problems:  # diagnostics, like the count: stderr
+            click.echo(str(p), err=True)
         click.echo(f"{len(exc.problems)} problem(s) in {bag}; nothing written", err=True)
         raise click.exceptions.Exit(1) from None
     for note in s.notes:

@@ -55,8 +55,8 @@ def data() -> None:
 def check(path: Path, workers: int, cloud_value: int | None, ignore_value: int | None) -> None:
     """Check a dataset (folder or yaml) or a clip; list every problem, one per line.
 
-    Exits 1 when anything is wrong, 0 with a summary (images, instances, cloud pixel
-    fraction, sizes) when all is well.
+    Exits 1 when anything is wrong (the problems and their count on stderr), 0 with a
+    summary (images, instances, cloud pixel fraction, sizes) on stdout when all is well.
 
     \b
     Examples:
@@ -83,8 +83,8 @@ def check(path: Path, workers: int, cloud_value: int | None, ignore_value: int |
             ignore_value=ignore_value,
         )
         problems, summary = report.problems, report.summary_lines()
-    for p in problems:
-        click.echo(str(p))
+    for p in problems:  # problems are diagnostics: stderr; stdout keeps only the summary
+        click.echo(str(p), err=True)
     if problems:
         click.echo(f"{len(problems)} problem(s) in {path}", err=True)
         raise click.exceptions.Exit(1)

@@ -2,7 +2,7 @@
 
 One reader per format collects every problem it finds into a ``Problems`` list instead of
 raising at the first, so the checker and the loader cannot disagree: the checker prints the
-list, the loader calls :meth:`Problems.raise_first`.
+list (on stderr, one line each, then the count), the loader calls :meth:`Problems.raise_first`.
 """
 
 from __future__ import annotations
