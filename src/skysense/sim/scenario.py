@@ -24,10 +24,11 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
+from skysense.core.checks import Ge, Gt, Interval, checked
 from skysense.core.config import load_config, parse_config
 from skysense.core.errors import ConfigError
 from skysense.core.paths import config_path, known_configs
@@ -36,10 +37,24 @@ from skysense.sim.ins_errors import InsErrors
 from skysense.sim.trajectory import Weave, along_cross_m, bank_deg, heading_offset_deg
 from skysense.sim.wind import Gusts
 
-#: where scenarios named on the command line are looked up (after ./configs/scenarios)
+#: a field of view, degrees
+_Fov = Annotated[float, Interval(gt=0, le=179)]
+#: an OpenCV distortion coefficient of the rendered camera
+_Dist = Annotated[float, Interval(gt=-10, lt=10)]
+#: an error added to the written camera's distortion coefficients
+_DistDelta = Annotated[float, Interval(gt=-1, lt=1)]
+#: a distance within the scenario's world (a cloud's offset), metres
+_Offset = Annotated[float, Interval(ge=-100_000, le=100_000)]
+#: a height above the sea (the start, the ground), metres
+_Alt = Annotated[float, Interval(ge=-1000, le=50_000)]
+_Angle = Annotated[float, Interval(ge=-360, le=360)]
+_Elevation = Annotated[float, Interval(ge=-90, le=90)]
+_WindMs = Annotated[float, Interval(ge=-100, le=100)]
+_ShearMsPerKm = Annotated[float, Interval(ge=-50, le=50)]
 
 
 @dataclass(frozen=True)
+@checked("cloud")
 class CloudSpec:
     """One cloud of a scenario and its ground-truth box.
 
@@ -53,29 +68,32 @@ class CloudSpec:
 
     name: str
     size_m: tuple[float, float, float]
-    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    offset_m: tuple[_Offset, _Offset, _Offset] = (0.0, 0.0, 0.0)
     kind: Literal["cumulus"] = "cumulus"
-    density: float = 0.03
+    density: Annotated[float, Interval(gt=0, le=10)] = 0.03
 
 
 @dataclass(frozen=True)
+@checked("origin")
 class Origin:
     """The start position, also the origin of the clip's NED frame (WGS84)."""
 
-    lat: float = 47.95
-    lon: float = 11.60
-    alt: float = 1500.0
+    lat: Annotated[float, Interval(ge=-90, le=90)] = 47.95
+    lon: Annotated[float, Interval(ge=-180, le=360)] = 11.60
+    alt: _Alt = 1500.0
 
 
 @dataclass(frozen=True)
+@checked("ins_noise")
 class InsNoise:
     """White Gaussian noise added to the written metadata (the images use the true pose)."""
 
-    position_m: float = 0.0
-    attitude_deg: float = 0.0
+    position_m: Annotated[float, Ge(0)] = 0.0
+    attitude_deg: Annotated[float, Ge(0)] = 0.0
 
 
 @dataclass(frozen=True)
+@checked("calibration_error")
 class CalibrationError:
     """How the camera written to clip.yaml differs from the one the frames are rendered with.
 
@@ -85,9 +103,9 @@ class CalibrationError:
         distortion: added to the written OpenCV coefficients k1, k2, p1, p2, k3.
     """
 
-    focal_pct: float = 0.0
+    focal_pct: Annotated[float, Interval(gt=-20, lt=20)] = 0.0
     principal_px: tuple[float, float] = (0.0, 0.0)
-    distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    distortion: tuple[_DistDelta, _DistDelta, _DistDelta, _DistDelta, _DistDelta] = (0.0,) * 5
 
     @property
     def any(self) -> bool:
@@ -96,41 +114,42 @@ class CalibrationError:
 
 
 @dataclass(frozen=True)
+@checked()
 class Scenario:
     """A cloud-approach clip. Every knob beyond the paper's setting is off by default."""
 
     name: str = "scenario"
     description: str = ""
-    fps: float = 10.0
-    speed_kt: float = 70.0
+    fps: Annotated[float, Interval(gt=0, le=1000)] = 10.0
+    speed_kt: Annotated[float, Gt(0)] = 70.0
     size: tuple[int, int] = (800, 600)
-    fov_deg: tuple[float, float] = (60.0, 45.0)
-    distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    fov_deg: tuple[_Fov, _Fov] = (60.0, 45.0)
+    distortion: tuple[_Dist, _Dist, _Dist, _Dist, _Dist] = (0.0, 0.0, 0.0, 0.0, 0.0)
     origin: Origin = field(default_factory=Origin)
-    ground_alt_m: float = 500.0
-    heading_deg: float = 0.0
-    pitch_deg: float = 0.0
-    gimbal_tilt_deg: float = 0.0
-    start_distance_m: float = 15000.0
-    end_distance_m: float | None = None
-    max_frames: int | None = None
+    ground_alt_m: _Alt = 500.0
+    heading_deg: _Angle = 0.0
+    pitch_deg: _Elevation = 0.0
+    gimbal_tilt_deg: _Elevation = 0.0
+    start_distance_m: Annotated[float, Gt(0)] = 15000.0
+    end_distance_m: _Offset | None = None
+    max_frames: Annotated[int, Ge(1)] | None = None
     clouds: tuple[CloudSpec, ...] = ()
-    sun_elevation_deg: float = 45.0
-    sun_azimuth_deg: float = 150.0
-    visibility_m: float = 100000.0
+    sun_elevation_deg: _Elevation = 45.0
+    sun_azimuth_deg: _Angle = 150.0
+    visibility_m: Annotated[float, Gt(0)] = 100000.0
     ins_noise: InsNoise = field(default_factory=InsNoise)
     ins_errors: InsErrors = field(default_factory=InsErrors)
-    time_offset_s: float = 0.0
-    time_jitter_s: float = 0.0
+    time_offset_s: Annotated[float, Interval(gt=-60, lt=60)] = 0.0
+    time_jitter_s: Annotated[float, Interval(ge=0, lt=1)] = 0.0
     calibration_error: CalibrationError = field(default_factory=CalibrationError)
-    wind_ned_ms: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    wind_shear_ms_per_km: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    wind_ned_ms: tuple[_WindMs, _WindMs, _WindMs] = (0.0, 0.0, 0.0)
+    wind_shear_ms_per_km: tuple[_ShearMsPerKm, _ShearMsPerKm, _ShearMsPerKm] = (0.0, 0.0, 0.0)
     gusts: Gusts = field(default_factory=Gusts)
-    evolution: float = 0.0
+    evolution: Annotated[float, Interval(ge=0, le=1)] = 0.0
     weave: Weave = field(default_factory=Weave)
     channels: Literal[1, 3] = 3
     image_format: Literal["png", "jpg"] = "png"
-    seed: int = 0
+    seed: Annotated[int, Ge(0)] = 0
 
     def __post_init__(self) -> None:
         validate_scenario(self)
@@ -218,16 +237,16 @@ def _check(cond: bool, msg: str) -> None:
 
 
 def validate_scenario(s: Scenario) -> None:
-    """Reject impossible scenarios before anything is rendered (raises ConfigError)."""
-    _check(s.speed_kt > 0 and np.isfinite(s.speed_kt), f"speed_kt must be > 0, got {s.speed_kt}")
-    _check(0 < s.fps <= 1000, f"fps must be in (0, 1000], got {s.fps}")
+    """Reject impossible scenarios before anything is rendered (raises ConfigError).
+
+    Each field's own range is declared on it (``@checked``); these are the rules across
+    fields and those of the nested ``weave``, ``gusts`` and ``ins_errors``.
+    """
     _check(
         s.size[0] >= 32 and s.size[1] >= 32,
         f"size must be at least 32x32, got {s.size[0]}x{s.size[1]}",
     )
     _check(s.size[0] * s.size[1] <= 4096 * 4096, f"size {s.size[0]}x{s.size[1]} is too large")
-    for i, f in enumerate(s.fov_deg):
-        _check(0 < f <= 179, f"fov_deg[{i}] must be in (0, 179], got {f}")
     _check(len(s.clouds) > 0, "clouds: a scenario needs at least one cloud")
     names = [c.name for c in s.clouds]
     _check(len(set(names)) == len(names), f"clouds: names must be unique, got {names}")
@@ -240,30 +259,12 @@ def validate_scenario(s: Scenario) -> None:
             all(v <= 50000 for v in c.size_m),
             f"clouds[{c.name}].size_m over 50 km: {list(c.size_m)}",
         )
-        _check(c.density > 0, f"clouds[{c.name}].density must be > 0, got {c.density}")
-    _check(s.start_distance_m > 0, f"start_distance_m must be > 0, got {s.start_distance_m}")
     if s.end_distance_m is not None:
         _check(
             s.end_distance_m < s.start_distance_m,
             f"end_distance_m ({s.end_distance_m}) must be below "
             f"start_distance_m ({s.start_distance_m})",
         )
-    if s.max_frames is not None:
-        _check(s.max_frames >= 1, f"max_frames must be >= 1, got {s.max_frames}")
-    _check(s.visibility_m > 0, f"visibility_m must be > 0, got {s.visibility_m}")
-    _check(
-        -90 <= s.sun_elevation_deg <= 90,
-        f"sun_elevation_deg must be in [-90, 90], got {s.sun_elevation_deg}",
-    )
-    _check(
-        -90 <= s.pitch_deg <= 90 and -90 <= s.gimbal_tilt_deg <= 90,
-        "pitch_deg and gimbal_tilt_deg must be in [-90, 90]",
-    )
-    _check(
-        s.ins_noise.position_m >= 0 and s.ins_noise.attitude_deg >= 0,
-        "ins_noise values must be >= 0",
-    )
-    _check(0 <= s.evolution <= 1, f"evolution must be in [0, 1], got {s.evolution}")
     _check(
         np.isfinite(s.weave.amplitude_deg) and 0 <= s.weave.amplitude_deg <= 45
         and np.isfinite(s.weave.period_s) and s.weave.period_s >= 5,
@@ -271,8 +272,6 @@ def validate_scenario(s: Scenario) -> None:
         f"{s.weave.amplitude_deg} and {s.weave.period_s}",
     )
     _validate_flight_errors(s)
-    _check(abs(s.time_offset_s) < 60, f"time_offset_s must be within ±60 s, got {s.time_offset_s}")
-    _check(-90 <= s.origin.lat <= 90 and -180 <= s.origin.lon <= 360, "origin lat/lon out of range")
     _check(
         s.ground_alt_m < s.origin.alt,
         f"ground_alt_m ({s.ground_alt_m}) must be below origin.alt ({s.origin.alt})",
@@ -285,10 +284,6 @@ def validate_scenario(s: Scenario) -> None:
         _check(ctr[2] + c.size_m[2] / 2 < ground_d, f"clouds[{c.name}] reaches below the ground")
 
 
-def _finite(values: tuple[float, ...]) -> bool:
-    return all(np.isfinite(v) for v in values)
-
-
 def _validate_flight_errors(s: Scenario) -> None:
     """The INS, clock, calibration and atmosphere knobs (raises ConfigError)."""
     for name, v in zip(
@@ -299,33 +294,12 @@ def _validate_flight_errors(s: Scenario) -> None:
         max(s.ins_errors.values()[:3]) <= 10,
         f"ins_errors: attitude errors over 10 deg: {list(s.ins_errors.values()[:3])}",
     )
-    _check(
-        np.isfinite(s.time_jitter_s) and 0 <= s.time_jitter_s < 1,
-        f"time_jitter_s must be in [0, 1) s, got {s.time_jitter_s}",
-    )
     ce = s.calibration_error
     _check(
-        np.isfinite(ce.focal_pct) and abs(ce.focal_pct) < 20,
-        f"calibration_error.focal_pct must be within ±20 %, got {ce.focal_pct}",
-    )
-    _check(
-        _finite(ce.principal_px)
-        and abs(ce.principal_px[0]) < s.size[0] / 4
+        abs(ce.principal_px[0]) < s.size[0] / 4
         and abs(ce.principal_px[1]) < s.size[1] / 4,
         f"calibration_error.principal_px must be within a quarter of the image size, "
         f"got {list(ce.principal_px)}",
-    )
-    _check(
-        _finite(ce.distortion) and all(abs(v) < 1 for v in ce.distortion),
-        f"calibration_error.distortion deltas must be within ±1, got {list(ce.distortion)}",
-    )
-    _check(
-        _finite(s.wind_ned_ms) and all(abs(v) <= 100 for v in s.wind_ned_ms),
-        f"wind_ned_ms must be finite and within ±100 m/s, got {list(s.wind_ned_ms)}",
-    )
-    _check(
-        _finite(s.wind_shear_ms_per_km) and all(abs(v) <= 50 for v in s.wind_shear_ms_per_km),
-        f"wind_shear_ms_per_km must be finite and within ±50, got {list(s.wind_shear_ms_per_km)}",
     )
     g = s.gusts
     _check(

@@ -11,15 +11,21 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
+from skysense.core.checks import Ge, Gt, Interval, OneOf, checked
 from skysense.core.config import load_config, parse_config
 from skysense.core.errors import ConfigError
 from skysense.core.paths import config_path, known_configs
 from skysense.formats.model import input_hw
 
+_Width = Annotated[int, Interval(ge=8, le=4096)]
+#: the largest network input side, px
+MAX_IMGSZ = 8192
+
 
 @dataclass(frozen=True)
+@checked()
 class ModelConfig:
     """The network: an smp encoder, a light PAN neck and a YOLOv8-seg head.
 
@@ -40,21 +46,13 @@ class ModelConfig:
 
     arch: str = "yoloseg"
     encoder: str = "tu-mobilenetv4_conv_small"
-    neck_channels: tuple[int, int, int] = (64, 96, 128)
-    proto_channels: int = 64
-    reg_max: int = 16
-    num_masks: int = 32
-    nc: int = 1
-    in_channels: int = 3
+    neck_channels: tuple[_Width, _Width, _Width] = (64, 96, 128)
+    proto_channels: _Width = 64
+    reg_max: Annotated[int, Interval(ge=2, le=64)] = 16
+    num_masks: Annotated[int, Interval(ge=1, le=256)] = 32
+    nc: Annotated[int, Interval(ge=1, le=1000)] = 1
+    in_channels: Annotated[int, OneOf(1, 3)] = 3
     pretrained: str = ""
-
-    def __post_init__(self) -> None:
-        if self.in_channels not in (1, 3):
-            raise ConfigError(f"in_channels must be 1 or 3, got {self.in_channels}")
-        if self.nc < 1:
-            raise ConfigError(f"nc must be at least 1, got {self.nc}")
-        if self.reg_max < 2 or self.num_masks < 1 or self.proto_channels < 8:
-            raise ConfigError("reg_max must be >= 2, num_masks >= 1, proto_channels >= 8")
 
     def for_data(self, nc: int, in_channels: int) -> ModelConfig:
         """The same network sized for a dataset's classes and channels."""
@@ -62,19 +60,21 @@ class ModelConfig:
 
 
 @dataclass(frozen=True)
+@checked("loss")
 class LossConfig:
     """YOLOv8-seg's loss gains and assigner settings (``cfg/default.yaml``, ``utils/tal.py``)."""
 
-    box: float = 7.5
-    cls: float = 0.5
-    dfl: float = 1.5
-    seg: float = 7.5
-    topk: int = 10
-    alpha: float = 0.5
-    beta: float = 6.0
+    box: Annotated[float, Ge(0)] = 7.5
+    cls: Annotated[float, Ge(0)] = 0.5
+    dfl: Annotated[float, Ge(0)] = 1.5
+    seg: Annotated[float, Ge(0)] = 7.5
+    topk: Annotated[int, Interval(ge=1, le=1000)] = 10
+    alpha: Annotated[float, Ge(0)] = 0.5
+    beta: Annotated[float, Ge(0)] = 6.0
 
 
 @dataclass(frozen=True)
+@checked()
 class TrainConfig:
     """A training recipe.
 
@@ -121,33 +121,33 @@ class TrainConfig:
     model: str = "n"
     data: str | None = None
     out: str = "runs/train"
-    epochs: int = 30
-    batch: int = 8
+    epochs: Annotated[int, Interval(ge=1, le=100_000)] = 30
+    batch: Annotated[int, Interval(ge=1, le=100_000)] = 8
     imgsz: int | tuple[int, int] = 320
     optimizer: Literal["adamw", "sgd"] = "adamw"
-    lr0: float = 0.002
-    lrf: float = 0.05
-    momentum: float = 0.9
-    weight_decay: float = 5e-4
-    warmup_epochs: float = 1.0
-    warmup_min_steps: int = 20
+    lr0: Annotated[float, Interval(gt=0, le=10)] = 0.002
+    lrf: Annotated[float, Interval(gt=0, le=1)] = 0.05
+    momentum: Annotated[float, Interval(ge=0, lt=1)] = 0.9
+    weight_decay: Annotated[float, Ge(0)] = 5e-4
+    warmup_epochs: Annotated[float, Ge(0)] = 1.0
+    warmup_min_steps: Annotated[int, Ge(0)] = 20
     schedule: Literal["cosine", "linear"] = "cosine"
-    ema_decay: float = 0.9999
-    ema_tau: float = 200.0
-    seed: int = 0
-    workers: int = 0
+    ema_decay: Annotated[float, Interval(ge=0, lt=1)] = 0.9999
+    ema_tau: Annotated[float, Gt(0)] = 200.0
+    seed: Annotated[int, Ge(0)] = 0
+    workers: Annotated[int, Interval(ge=0, le=256)] = 0
     cache: bool = False
-    threads: int = 0
+    threads: Annotated[int, Interval(ge=0, le=1024)] = 0
     augment: dict[str, Any] | None = None
     amp: Literal["auto", "bf16", "off"] = "off"
-    jitter: float = 0.0
-    val_conf: float = 0.001
-    val_iou: float = 0.7
-    max_det: int = 300
-    max_images: int = 0
-    max_val_images: int = 0
-    time_budget_min: float = 0.0
-    plot_samples: int = 4
+    jitter: Annotated[float, Interval(ge=0, le=1)] = 0.0
+    val_conf: Annotated[float, Interval(ge=0, le=1)] = 0.001
+    val_iou: Annotated[float, Interval(ge=0, le=1)] = 0.7
+    max_det: Annotated[int, Interval(ge=1, le=100_000)] = 300
+    max_images: Annotated[int, Ge(0)] = 0
+    max_val_images: Annotated[int, Ge(0)] = 0
+    time_budget_min: Annotated[float, Ge(0)] = 0.0
+    plot_samples: Annotated[int, Interval(ge=0, le=1000)] = 4
     save_epochs: bool = False
     loss: LossConfig = field(default_factory=LossConfig)
     weights: str = ""
@@ -159,20 +159,18 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         try:
-            input_hw(self.imgsz)
+            hw = input_hw(self.imgsz)  # positive multiples of 32 (the largest stride)
         except ValueError as exc:
             raise ConfigError(str(exc)) from exc
-        if self.epochs < 1 or self.batch < 1:
-            raise ConfigError("epochs and batch must be at least 1")
-        if self.lr0 <= 0 or not 0 < self.lrf <= 1:
-            raise ConfigError("lr0 must be > 0 and lrf in (0, 1]")
-        if not 0 <= self.ema_decay < 1:
-            raise ConfigError(f"ema_decay must be in [0, 1), got {self.ema_decay}")
+        if max(hw) > MAX_IMGSZ:  # a batch of such inputs would not fit any memory
+            raise ConfigError(f"imgsz must be at most {MAX_IMGSZ} a side, got {self.imgsz!r}")
 
 
 def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TrainConfig:
     """Load ``configs/train/X.yaml`` (unknown keys are refused, naming the key and file)."""
-    cfg = load_config(path, TrainConfig, overrides=overrides)
+    shipped = ", ".join(known_configs("train"))
+    hint = f"or use a shipped recipe: --config {shipped.split(', ')[0]} (shipped: {shipped})"
+    cfg = load_config(path, TrainConfig, overrides=overrides, empty_hint=hint)
     if cfg.augment is not None:
         augment_config(cfg, source=str(path))  # validate now, not in the middle of training
     return cfg
