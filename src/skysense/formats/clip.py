@@ -7,7 +7,9 @@ the format, not our renderer's habits: extra meta.csv columns and clip.yaml keys
 ignored, frames may be .png or .jpg, masks and truth are optional.
 
 Opening a clip checks every frame's and mask's header (size, bit depth, completeness) without
-decoding it; ``inspect_clip(decode=True)`` decodes them too, for the dataset check.
+decoding it; ``inspect_clip(decode=True)`` decodes them too, for the dataset check. A frame,
+mask or declared camera over ``SKYSENSE_MAX_PIXELS`` (``core.limits``) is refused from the
+header, so neither a check nor a run decodes it.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import yaml
 from skysense.core.config import read_yaml
 from skysense.core.errors import DataError, SkysenseError
 from skysense.core.files import aside_path, write_text_atomic
+from skysense.core.limits import check_pixels, pixels_problem
 from skysense.core.problems import Problems
 from skysense.formats.clip_types import (
     FRAME_SUFFIXES,
@@ -69,6 +72,7 @@ def _image_size(path: Path, decode: bool, mask: bool) -> tuple[int, int]:
     """(width, height) of a frame or mask file from its header (and its pixels when
     ``decode``: what the header cannot tell); raises DataError naming it."""
     head = probe_image(path)
+    check_pixels(head.width, head.height, path, "mask" if mask else "frame")
     if not mask:
         check_image_header(head, path)
     if decode:
@@ -143,6 +147,10 @@ def inspect_clip(path: str | Path, decode: bool = False) -> tuple[Clip | None, P
         data = _yaml_file(yaml_path, probs)
         if len(probs) == before:
             info = parse_clip_yaml(data, yaml_path, probs)
+        cam = info.camera if info is not None else None
+        too_big = None if cam is None else pixels_problem(cam.width, cam.height, "camera")
+        if too_big is not None:  # before any frame buffer of its size exists
+            probs.add(yaml_path, too_big)
     rows, lines = scan_meta_csv(root / "meta.csv", probs)
     size = (info.camera.width, info.camera.height) if info is not None else None
     _frame_problems(root, rows, lines, size, decode, probs)

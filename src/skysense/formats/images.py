@@ -21,17 +21,22 @@ all rely on):
   (``cloud_value``) and which counts in no metric (``ignore_value``, e.g. the area outside a
   fisheye lens circle). Those are exact values, so they need a lossless mask: a lossy mask
   with either is refused rather than guessed at.
+- size: an image or mask over ``SKYSENSE_MAX_PIXELS`` (100 MP by default; ``core.limits``)
+  is refused from its header, before anything is decoded (a 2.6 MB PNG of one colour can
+  hold 30000x30000 pixels, 2.7 GB decoded).
 - a missing file, a broken symlink, a zero-byte file, a file OpenCV cannot decode, a PNG
   without its ``IEND`` chunk or a JPEG without its end-of-image marker (truncated downloads:
   OpenCV would decode those to a grey bottom half with only a warning) is a DataError naming
   the file.
 
 :func:`probe_image` reads a PNG's or JPEG's header and tail only (size, channels, bit depth,
-completeness) so that opening a clip can check every frame without decoding one.
+completeness) so that opening a clip can check every frame without decoding one;
+:func:`image_size_from_header` reads the size of any format Pillow identifies, from bytes too.
 """
 
 from __future__ import annotations
 
+import io
 import os
 import struct
 from dataclasses import dataclass
@@ -41,6 +46,7 @@ import cv2
 import numpy as np
 
 from skysense.core.errors import DataError
+from skysense.core.limits import check_pixels
 
 #: file suffixes read as images (lower case).
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -115,6 +121,10 @@ def _decode(path: Path) -> np.ndarray:
 
 def _decode_data(data: bytes, path: Path) -> np.ndarray:
     _check_complete(data[:16], data[-1024:], path)
+    size = image_size_from_header(data)
+    if size is None:  # no header we can size (not a format Pillow knows): refused, not decoded
+        raise DataError("cannot decode image (corrupt, or not an image file)", path)
+    check_pixels(*size, path)
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if img is None:
         raise DataError("cannot decode image (corrupt, or not an image file)", path)
@@ -134,7 +144,8 @@ def read_image(path: str | os.PathLike, channels: int | None = None) -> np.ndarr
             converted with OpenCV's BGR→grey weights); None keeps what the file holds.
 
     Raises:
-        DataError: missing, empty, truncated, undecodable, 16-bit or float image.
+        DataError: missing, empty, truncated, undecodable, 16-bit or float image, or one
+            over ``SKYSENSE_MAX_PIXELS`` (from its header, before decoding).
     """
     path = Path(path)
     img = _decode(path)
@@ -316,3 +327,69 @@ def check_image_header(header: ImageHeader, path: Path) -> None:
     """
     if header.bits != 8:
         raise DataError(f"{header.bits}-bit image: {_EIGHT_BITS}", path)
+
+
+def _pillow_size(fh) -> tuple[int, int] | None:
+    """(W, H) from Pillow's header parsers, or None when no format accepts the bytes.
+
+    Pillow's ``Image.open`` would refuse images over its own decompression-bomb limit without
+    saying their size, so its registered openers (``Image.OPEN``, filled by
+    ``Image.register_open``) are called directly: each reads the header only.
+    """
+    from PIL import Image
+
+    Image.init()
+    fh.seek(0)
+    prefix = fh.read(16)
+    for factory, accept in list(Image.OPEN.values()):
+        try:
+            if accept is not None and accept(prefix) is not True:
+                continue
+            fh.seek(0)
+            with factory(fh, "") as im:
+                return int(im.size[0]), int(im.size[1])
+        except Exception:  # a parser that fails on these bytes: try the next one
+            continue
+    return None
+
+
+def image_size_from_header(data_or_path: bytes | str | os.PathLike) -> tuple[int, int] | None:
+    """An image's (width, height) in pixels from its header; nothing is decoded.
+
+    PNG and JPEG are read by this module's own header parsers (as :func:`probe_image`);
+    BMP, TIFF, WebP and the other formats Pillow knows by Pillow's lazy open.
+
+    Args:
+        data_or_path: the file's bytes (e.g. a bag's CompressedImage), or its path.
+
+    Returns:
+        ``(width, height)``, or None when no known format matches (not an image, or a
+        corrupt header).
+
+    Raises:
+        DataError: a path that cannot be read.
+    """
+    if isinstance(data_or_path, (bytes, bytearray, memoryview)):
+        return _size_of(io.BytesIO(bytes(data_or_path)))
+    path = Path(data_or_path)
+    try:
+        with open(path, "rb") as fh:
+            return _size_of(fh)
+    except FileNotFoundError:
+        raise _missing(path) from None
+    except OSError as exc:
+        raise DataError(f"cannot read: {exc.strerror or exc}", path) from exc
+
+
+def _size_of(fh) -> tuple[int, int] | None:
+    head = fh.read(32)
+    try:
+        if head.startswith(_PNG_SIGNATURE):
+            h = _png_header(head, Path("png"))
+            return h.width, h.height
+        if head.startswith(b"\xff\xd8"):
+            h = _jpeg_header(fh, Path("jpeg"))
+            return h.width, h.height
+    except (DataError, struct.error):
+        return None
+    return _pillow_size(fh)
