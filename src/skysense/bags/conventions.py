@@ -11,11 +11,12 @@ other way (``B · Rz(a) · B = Rz(-a)``, ``B · Ry(a) · B = Ry(-a)``, roll keep
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skysense.core.errors import ConfigError
+from skysense.core.checks import Label, OneOf, checked
 
 WORLDS = ("ned", "enu")
 BODIES = ("frd", "flu")
@@ -27,6 +28,7 @@ _FLU_FROM_FRD = np.diag([1.0, -1.0, -1.0])
 
 
 @dataclass(frozen=True)
+@checked()
 class Conventions:
     """How a recording states its attitudes, local positions and gimbal angles.
 
@@ -36,14 +38,8 @@ class Conventions:
         body: ``"frd"`` (DESIGN.md) or ``"flu"`` (REP 103): the body (and gimbal) axes.
     """
 
-    world: str = "ned"
-    body: str = "frd"
-
-    def __post_init__(self) -> None:
-        if self.world not in WORLDS:
-            raise ConfigError(f"world frame must be one of {WORLDS}, got {self.world!r}")
-        if self.body not in BODIES:
-            raise ConfigError(f"body frame must be one of {BODIES}, got {self.body!r}")
+    world: Annotated[str, OneOf(*WORLDS), Label("world frame")] = "ned"
+    body: Annotated[str, OneOf(*BODIES), Label("body frame")] = "frd"
 
     @property
     def W(self) -> np.ndarray:

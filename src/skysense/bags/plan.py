@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from skysense.bags import messages as m
 from skysense.bags.camera import camera_from_yaml
@@ -18,6 +18,7 @@ from skysense.bags.conventions import Conventions
 from skysense.bags.mapping import Mapping
 from skysense.bags.problems import ProblemLog
 from skysense.bags.roles import RoleSpec, types_for
+from skysense.core.checks import Gt, Interval, Label, OneOf, checked
 from skysense.core.errors import ConfigError
 from skysense.core.problems import Problems
 from skysense.formats.clip_yaml import parse_camera, parse_origin
@@ -51,7 +52,14 @@ WHAT = {
 }
 
 
+#: a lever-arm component, m (the camera sits on the aircraft)
+_LeverM = Annotated[float, Interval(ge=-100, le=100)]
+#: a fixed gimbal angle, deg
+_AngleDeg = Annotated[float, Interval(ge=-360, le=360)]
+
+
 @dataclass(frozen=True)
+@checked()
 class ImportOptions:
     """What ``skysense data import-bag`` was told; None means "the bag's metadata or default".
 
@@ -69,27 +77,21 @@ class ImportOptions:
     pose_topic: str | None = None
     gimbal_topic: str | None = None
     gimbal_joints: tuple[str, str, str] = ("pan", "tilt", "roll")
-    gimbal_unit: str = "rad"
-    fixed_gimbal: tuple[float, float, float] | None = None
+    gimbal_unit: Annotated[str, OneOf("rad", "deg"), Label("--gimbal-unit")] = "rad"
+    fixed_gimbal: (
+        Annotated[tuple[_AngleDeg, _AngleDeg, _AngleDeg], Label("--fixed-gimbal")] | None
+    ) = None
     conventions: Conventions | None = None
     origin: GeoOrigin | None = None
-    lever_arm: tuple[float, float, float] | None = None
-    every: int = 1
-    fps: float | None = None
-    max_gap_s: float = 1.5
-    stamps: str = "header"
+    lever_arm: Annotated[tuple[_LeverM, _LeverM, _LeverM], Label("--lever-arm")] | None = None
+    every: Annotated[int, Interval(ge=1, le=1_000_000), Label("--every")] = 1
+    fps: Annotated[float, Interval(gt=0, le=1000), Label("--fps")] | None = None
+    max_gap_s: Annotated[float, Gt(0), Label("--max-gap")] = 1.5
+    stamps: Annotated[str, OneOf("header", "log"), Label("--stamps")] = "header"
 
     def __post_init__(self) -> None:
-        if self.every < 1:
-            raise ConfigError(f"--every must be >= 1, got {self.every}")
-        if self.fps is not None and not self.fps > 0:
-            raise ConfigError(f"--fps must be > 0, got {self.fps}")
         if self.fps is not None and self.every != 1:
             raise ConfigError("--every and --fps exclude each other")
-        if not self.max_gap_s > 0:
-            raise ConfigError(f"--max-gap must be > 0 s, got {self.max_gap_s}")
-        if self.stamps not in ("header", "log"):
-            raise ConfigError(f"--stamps must be 'header' or 'log', got {self.stamps!r}")
         if self.pose_topic is not None and (self.fix_topic or self.imu_topic):
             raise ConfigError("--pose-topic replaces --fix-topic and --imu-topic; give one")
 

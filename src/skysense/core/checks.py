@@ -353,7 +353,10 @@ def field_hints(cls: type) -> dict[str, Any]:
 
 
 def field_label(tp: Any) -> str | None:
-    """The ``Label`` a field's annotation carries, if any."""
+    """The ``Label`` a field's annotation carries (also inside ``X | None``), if any."""
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        labels = [field_label(a) for a in typing.get_args(tp)]
+        return next((t for t in labels if t), None)
     if typing.get_origin(tp) is Annotated:
         for m in _flat(typing.get_args(tp)[1:]):
             if isinstance(m, Label):

@@ -144,9 +144,11 @@ def _build(cls: type, data: Any, source: str, prefix: str) -> Any:
             raise ConfigError(f"missing required key '{prefix}{name}'", source)
     try:
         return cls(**kwargs)
+    except ConfigError as exc:  # a rule across fields (__post_init__): it names its keys
+        if exc.path is not None:
+            raise
+        raise ConfigError(exc.message, source) from None
     except (ValueError, TypeError) as exc:
-        if isinstance(exc, ConfigError):
-            raise ConfigError(exc.message, source) from exc
         raise ConfigError(f"{where}: {exc}", source) from exc
 
 

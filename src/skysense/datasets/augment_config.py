@@ -10,9 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
+from skysense.core.checks import Ge, Interval, checked
 from skysense.core.config import load_config
+from skysense.core.errors import ConfigError
 
 #: the transforms a recipe may use: those that matter for airborne clouds (photometric:
 #: brightness, contrast, gamma, hue/saturation, haze, sun flare, motion blur, noise, JPEG
@@ -48,6 +50,7 @@ ALLOWED_TRANSFORMS = (
 
 
 @dataclass(frozen=True)
+@checked("transform")
 class TransformSpec:
     """One step of a recipe.
 
@@ -58,21 +61,20 @@ class TransformSpec:
     """
 
     name: str
-    p: float = 0.5
+    p: Annotated[float, Interval(ge=0, le=1)] = 0.5
     params: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.name not in ALLOWED_TRANSFORMS:
-            raise ValueError(
+            raise ConfigError(
                 f"unknown transform {self.name!r} (allowed: {', '.join(ALLOWED_TRANSFORMS)})"
             )
-        if not 0.0 <= self.p <= 1.0:
-            raise ValueError(f"{self.name}: p must be in [0, 1], got {self.p}")
         if "p" in self.params:
-            raise ValueError(f"{self.name}: give p next to params, not inside them")
+            raise ConfigError(f"{self.name}: give p next to params, not inside them")
 
 
 @dataclass(frozen=True)
+@checked()
 class AugmentConfig:
     """An augmentation recipe (``configs/augment/*.yaml``).
 
@@ -85,12 +87,8 @@ class AugmentConfig:
     """
 
     transforms: tuple[TransformSpec, ...] = ()
-    min_area: float = 16.0
-    epsilon_px: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.min_area < 0 or self.epsilon_px < 0:
-            raise ValueError("min_area and epsilon_px must be >= 0")
+    min_area: Annotated[float, Ge(0)] = 16.0
+    epsilon_px: Annotated[float, Ge(0)] = 0.0
 
 
 def default_augment_config_path() -> Path:

@@ -3,34 +3,34 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import cv2
 import numpy as np
 
-from skysense.core.checks import check_range, check_shape
+from skysense.core.checks import Gt, Interval, check_range, check_shape, checked
+from skysense.core.errors import ConfigError
+
+#: an image side, px
+_Side = Annotated[int, Interval(ge=1, le=100_000)]
 
 
 @dataclass(frozen=True)
+@checked("camera")
 class Camera:
     """Intrinsics of one camera in pixels, with OpenCV distortion ``[k1, k2, p1, p2, k3]``."""
 
-    width: int
-    height: int
-    fx: float
-    fy: float
+    width: _Side
+    height: _Side
+    fx: Annotated[float, Gt(0)]
+    fy: Annotated[float, Gt(0)]
     cx: float
     cy: float
     dist: tuple[float, ...] = field(default=(0.0, 0.0, 0.0, 0.0, 0.0))
 
     def __post_init__(self) -> None:
-        check_range(self.width, "camera.width", low=1)
-        check_range(self.height, "camera.height", low=1)
-        check_range(self.fx, "camera.fx", low=0, low_open=True)
-        check_range(self.fy, "camera.fy", low=0, low_open=True)
         d = tuple(float(v) for v in self.dist)
         if len(d) not in (4, 5, 8):
-            from skysense.core.errors import ConfigError
-
             raise ConfigError(f"camera.dist must have 4, 5 or 8 coefficients, got {len(d)}")
         object.__setattr__(self, "dist", d + (0.0,) * (5 - len(d)) if len(d) == 4 else d)
 
