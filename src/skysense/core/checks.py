@@ -18,7 +18,18 @@ from dataclasses import dataclass
 from typing import Annotated, Any, TypeVar
 
 import numpy as np
-from annotated_types import BaseMetadata, Ge, GroupedMetadata, Gt, Interval, Le, Len, Lt
+from annotated_types import (
+    BaseMetadata,
+    Ge,
+    GroupedMetadata,
+    Gt,
+    Interval,
+    Le,
+    Len,
+    Lt,
+    MaxLen,
+    MinLen,
+)
 
 from skysense.core.errors import ConfigError, ShapeError
 
@@ -126,8 +137,12 @@ def check_range(
 
 
 @dataclass(frozen=True)
-class AllowInf(BaseMetadata):
+class _AllowInf(BaseMetadata):
     """A float field that may be ±inf (NaN is still refused)."""
+
+
+#: the marker itself (written without parentheses: ``Annotated[float, Ge(0), AllowInf]``)
+AllowInf = _AllowInf()
 
 
 @dataclass(frozen=True, init=False)
@@ -205,7 +220,9 @@ def _bound(m: Any) -> Any:
     )
 
 
-def check_constraints(value: Any, metadata: Iterable[Any], key: str, number: bool) -> Any:
+def check_constraints(
+    value: Any, metadata: Iterable[Any], key: str, number: bool, integer: bool = False
+) -> Any:
     """Check ``value`` against a field's annotated-types constraints (and finiteness).
 
     Args:
@@ -213,27 +230,28 @@ def check_constraints(value: Any, metadata: Iterable[Any], key: str, number: boo
         metadata: the field's ``Annotated`` metadata (``Gt``, ``Interval``, ``Len``, ``OneOf``,
             ``AllowInf``; others are ignored).
         key: the key path named in the message (``grid.cell_m``).
-        number: the value is an int or float (ranges and finiteness apply).
+        number: the field is a number (ranges and finiteness apply).
+        integer: the field is an int (within int64 instead of finite).
 
     Raises:
         ConfigError: ``"<key> must be <constraint>, got <value>"``.
     """
     meta = _flat(metadata)
-    allow_inf = any(isinstance(m, AllowInf) for m in meta)
-    if number and _is_int(value):
-        if abs(int(value)) >= _INT_LIMIT:
-            raise ConfigError(f"{key} must be an integer below 2**63 in size, got {shown(value)}")
+    allow_inf = any(isinstance(m, _AllowInf) for m in meta)
+    if number and integer:
         if _out_of_range(value, meta):
             raise ConfigError(f"{key} must be {describe(meta, finite=False)}, got {shown(value)}")
+        if abs(int(value)) >= _INT_LIMIT:
+            raise ConfigError(f"{key} must be an integer below 2**63 in size, got {shown(value)}")
     elif number and (_not_finite(value, allow_inf) or _out_of_range(value, meta)):
         words = describe(meta, finite=not allow_inf)
         raise ConfigError(f"{key} must be {words}, got {shown(value)}")
+    low = max((m.min_length for m in meta if isinstance(m, MinLen)), default=0)
+    high = min((m.max_length for m in meta if isinstance(m, MaxLen)), default=None)
+    if (low or high is not None) and not low <= len(value) <= (high if high is not None else 1e300):
+        raise ConfigError(f"{key} must have {_len_words(low, high)}, got {len(value)}")
     for m in meta:
-        if isinstance(m, Len):
-            n = len(value)
-            if n < m.min_length or (m.max_length is not None and n > m.max_length):
-                raise ConfigError(f"{key} must have {_len_words(m)}, got {n}")
-        elif isinstance(m, OneOf) and value not in m.choices:
+        if isinstance(m, OneOf) and value not in m.choices:
             near = difflib.get_close_matches(str(value), [str(c) for c in m.choices], n=1)
             hint = f"; did you mean {near[0]!r}?" if near else ""
             choices = ", ".join(repr(c) for c in m.choices)
@@ -254,16 +272,19 @@ def _out_of_range(value: Any, meta: list[Any]) -> bool:
 
 
 def _not_finite(value: Any, allow_inf: bool) -> bool:
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond any float
+        v = math.inf
     return math.isnan(v) or (math.isinf(v) and not allow_inf)
 
 
-def _len_words(m: Len) -> str:
-    if m.max_length is None:
-        return f"at least {m.min_length} item{'s' if m.min_length != 1 else ''}"
-    if m.max_length == m.min_length:
-        return f"{m.min_length} items"
-    return f"{m.min_length} to {m.max_length} items"
+def _len_words(low: int, high: int | None) -> str:
+    if high is None:
+        return f"at least {low} item{'s' if low != 1 else ''}"
+    if high == low:
+        return f"{low} items"
+    return f"{low} to {high} items"
 
 
 def _is_int(value: Any) -> bool:
@@ -287,8 +308,8 @@ def check_typed(tp: Any, value: Any, key: str, finite: bool = True) -> None:  # 
     origin = typing.get_origin(tp)
     if origin is Annotated:
         base, *meta = typing.get_args(tp)
-        check_typed(base, value, key, finite=base is not float)
-        check_constraints(value, meta, key, number=base in (int, float))
+        check_typed(base, value, key, finite=base not in (int, float))
+        check_constraints(value, meta, key, number=base in (int, float), integer=base is int)
         return
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
@@ -330,7 +351,8 @@ def check_typed(tp: Any, value: Any, key: str, finite: bool = True) -> None:  # 
     elif tp is int:
         if not _is_int(value):
             raise ConfigError(f"{key} must be an integer, got {shown(value)}")
-        check_constraints(value, (), key, number=True)
+        if finite:
+            check_constraints(value, (), key, number=True, integer=True)
     elif tp is float:
         if not _is_real(value):
             raise ConfigError(f"{key} must be a number, got {shown(value)}")

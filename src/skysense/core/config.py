@@ -169,11 +169,13 @@ def _coerce(  # noqa: C901
         return value
     if origin is Annotated:
         base, meta = args[0], args[1:]
-        # a float's finiteness is said together with its range ("> 0 and finite")
-        out = _coerce(base, value, source, key, finite=base is not float)
+        # a number's finiteness is said together with its range ("> 0 and finite")
+        out = _coerce(base, value, source, key, finite=base not in (int, float))
         if out is not None:
             try:
-                check_constraints(out, meta, key, number=base in (int, float))
+                check_constraints(
+                    out, meta, key, number=base in (int, float), integer=base is int
+                )
             except ConfigError as exc:
                 raise ConfigError(exc.message, source) from None
         return out
@@ -182,13 +184,7 @@ def _coerce(  # noqa: C901
             return None
         arms = [a for a in args if a is not type(None)]
         if len(arms) == 1:  # Optional[X]: X's own message (its range, its type)
-            try:
-                return _coerce(arms[0], value, source, key, finite)
-            except ConfigError as exc:
-                message = exc.message
-                if message.startswith(f"{key} must be ") and type(None) in args:
-                    message += " or null"
-                raise ConfigError(message, source) from None
+            return _coerce(arms[0], value, source, key, finite)
         for arg in arms:
             try:
                 return _coerce(arg, value, source, key, finite)
@@ -234,10 +230,11 @@ def _coerce(  # noqa: C901
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{key} must be an integer, got {shown(value)}", source)
-        try:
-            check_constraints(value, (), key, number=True)  # within int64
-        except ConfigError as exc:
-            raise ConfigError(exc.message, source) from None
+        if finite:
+            try:
+                check_constraints(value, (), key, number=True, integer=True)  # within int64
+            except ConfigError as exc:
+                raise ConfigError(exc.message, source) from None
         return value
     if tp is str:
         if not isinstance(value, str):
