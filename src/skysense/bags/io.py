@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from skysense.bags.metadata import check_metadata, check_metadata_yaml
 from skysense.core.errors import ConfigError, DataError
 from skysense.core.files import aside_path, swap_in
 from skysense.core.yamlsafe import safe_load_bounded
@@ -42,25 +43,37 @@ def open_bag(path: Path, typestore: Any) -> Any:
         raise DataError("bag not found", path)
     if path.is_dir() and not (path / "metadata.yaml").is_file():
         raise DataError("not a rosbag2 folder (no metadata.yaml)", path)
+    if path.is_dir():
+        check_metadata_yaml(path)
     try:
         reader = AnyReader([path], default_typestore=typestore)
         reader.open()
     except (AnyReaderError, FileNotFoundError, OSError, ValueError, KeyError) as exc:
-        raise DataError(f"not a readable ROS bag ({exc})", path) from exc
+        # rosbags' messages may carry a parser's context over several lines: keep the first
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise DataError(f"not a readable ROS bag ({first})", path) from exc
     return reader
 
 
-def skysense_metadata(reader: Any) -> dict:
-    """The ``skysense`` block a skysense export left in the bag's custom_data ({} if none)."""
+def skysense_metadata(reader: Any, bag: str | Path | None = None) -> dict:
+    """The ``skysense`` block a skysense export left in the bag's custom_data ({} if none).
+
+    With ``bag``, every value an import reads from it is checked (``bags.metadata``).
+
+    Raises:
+        DataError: with ``bag``, a bad value, naming BAG/metadata.yaml and the key.
+    """
     for sub in getattr(reader, "readers", []):
         meta = getattr(getattr(sub, "storage", None), "metadata", None)
         custom = getattr(meta, "custom", None) or {}
         if META_KEY in custom:
             try:
-                data = safe_load_bounded(custom[META_KEY])
+                data = safe_load_bounded(str(custom[META_KEY]))
             except (yaml.YAMLError, ConfigError, RecursionError):
                 return {}
-            return data if isinstance(data, dict) and data.get("format") == BAG_FORMAT else {}
+            if not (isinstance(data, dict) and data.get("format") == BAG_FORMAT):
+                return {}
+            return data if bag is None else check_metadata(data, bag)
     return {}
 
 

@@ -87,7 +87,7 @@ def import_bag(
     reader = open_bag(bag, ts)
     try:
         log = ProblemLog(bag)
-        meta = skysense_metadata(reader)
+        meta = skysense_metadata(reader, bag)
         plan = make_plan(reader.topics, opts, mp, meta, log)
         if plan is None:
             log.finish()

@@ -21,6 +21,8 @@ CAMERA_KEYS = ("width", "height", "fx", "fy", "cx", "cy")
 KNOWN_KEYS = ("format", "fps", "camera", "origin", "lever_arm_body", "nav_accuracy")
 NAV_ACCURACY_KEYS = ("position_m", "attitude_deg", "time_offset_s")
 DIST_LENGTHS = (4, 5, 8, 12, 14)  #: OpenCV's distortion vector lengths
+#: the largest lever arm component, m (as --lever-arm): further from its INS is a unit slip
+LEVER_ARM_MAX_M = 100.0
 
 
 def is_number(v: object) -> bool:
@@ -81,6 +83,24 @@ def parse_origin(org: object, path: Path, probs: Problems) -> GeoOrigin | None:
     for msg in bad:
         probs.add(path, msg)
     return None if bad else GeoOrigin(float(org["lat"]), float(org["lon"]), float(org["alt"]))
+
+
+def check_lever_arm(lever: object, path: Path, probs: Problems) -> bool:
+    """``lever_arm_body``: three numbers (m, FRD), each within ±``LEVER_ARM_MAX_M``."""
+    if not _three_numbers(lever):
+        probs.add(path, f"lever_arm_body must be three numbers, got {lever!r:.60}")
+        return False
+    if any(abs(v) > LEVER_ARM_MAX_M for v in lever):  # type: ignore[union-attr]
+        probs.add(path, f"lever_arm_body must lie within ±{LEVER_ARM_MAX_M:g} m, got {lever}")
+        return False
+    return True
+
+
+def check_optional_keys(data: dict, path: Path, probs: Problems) -> None:
+    """The optional keys (``wind_ned``, ``time_origin_ns``, ``terrain_alt_m``, ``sim``,
+    ``truth_motion``, ``nav_accuracy``): what clip.yaml and a bag's recorded header share."""
+    _optional_keys(data, path, probs)
+    _nav_accuracy(data, path, probs)
 
 
 def _optional_keys(data: dict, path: Path, probs: Problems) -> None:
@@ -175,8 +195,7 @@ def parse_clip_yaml(data: object, path: Path, probs: Problems | None = None) -> 
         camera = parse_camera(data.get("camera"), path, own)
         origin = parse_origin(data.get("origin"), path, own)
         lever = data.get("lever_arm_body", [0.0, 0.0, 0.0])
-        if not _three_numbers(lever):
-            own.add(path, f"lever_arm_body must be three numbers, got {lever!r:.60}")
+        check_lever_arm(lever, path, own)
         _optional_keys(data, path, own)
         acc = _nav_accuracy(data, path, own)
         if len(own) == n and camera is not None and origin is not None and acc is not None:

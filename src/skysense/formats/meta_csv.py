@@ -4,7 +4,8 @@ The rules ``data check`` and ``read_clip`` share: a UTF-8 file (a byte-order mar
 a header row (cells stripped of spaces) with the required columns in any order (extra columns
 are kept and ignored), ``frame`` a unique non-negative integer, ``t`` strictly increasing.
 An empty cell or ``nan`` is allowed (the pipeline skips and counts such frames); any other
-cell that is not a number is a problem. Positions and angles must lie in their possible
+cell of a required column that is not a finite number (text, ``inf``, ``1e309``) is a problem,
+and so is a frame number beyond ``MAX_FRAME``. Positions and angles must lie in their possible
 ranges, and a position may not jump between two frames far beyond the clip's speed.
 """
 
@@ -29,6 +30,9 @@ JUMP_SLACK_MS = 100.0
 #: ... and longer than this (m): a few metres of noise between close frames are no jump
 JUMP_MIN_M = 50.0
 _EARTH_M_PER_DEG = 111_320.0
+#: the largest frame number (names frames/{frame:06d}.png; a billion frames is three years at
+#: 10 fps): a larger one is a corrupt cell, and its file name could exceed the system's limit
+MAX_FRAME = 999_999_999
 
 
 def _cell(text: str) -> float | None:
@@ -65,6 +69,10 @@ class _Scan:
             row[key] = math.nan if v is None else v
             if key in META_RANGES and (msg := out_of_range(key, row[key], META_RANGES[key])):
                 self.probs.add(self.path, msg, lineno)
+                row[key] = math.nan  # reported; kept out of the jump check's arithmetic
+            elif key == "t" and math.isinf(row[key]):
+                self.probs.add(self.path, f"t {row[key]} is not finite", lineno)
+                row[key] = math.nan
         if not self._frame(row, cells[self.header.index("frame")], lineno):
             return
         t = row["t"]
@@ -78,9 +86,9 @@ class _Scan:
 
     def _frame(self, row: dict[str, float], text: str, lineno: int) -> bool:
         f = row["frame"]
-        if not math.isfinite(f) or f != int(f) or f < 0:
-            self.probs.add(self.path, f"frame must be a non-negative integer, got {text!r:.20}",
-                           lineno)
+        if not math.isfinite(f) or f != int(f) or not 0 <= f <= MAX_FRAME:
+            self.probs.add(self.path, f"frame must be a non-negative integer up to "
+                           f"{MAX_FRAME:,}, got {text.strip()!r:.20}", lineno)
             return False
         row["frame"] = int(f)
         if int(f) in self.seen:
