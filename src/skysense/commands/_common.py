@@ -245,7 +245,8 @@ class SizeType(click.ParamType):
         try:
             return parse_size(str(value))
         except click.BadParameter as exc:
-            self.fail(exc.message, param, ctx)
+            _fail(param, ctx, f"must be {exc.message.removeprefix('expected ')}")
+            raise  # unreachable: _fail raises
 
 
 SIZE = SizeType()

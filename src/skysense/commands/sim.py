@@ -11,6 +11,7 @@ from skysense.commands._common import (
     SEED,
     SIZE,
     FiniteFloat,
+    OptionInt,
     progress,
 )
 
@@ -57,11 +58,11 @@ def sim() -> None:
     "--channels",
     default=3,
     show_default=True,
-    type=click.IntRange(1, 3),
+    type=OptionInt(1, 3),
     help="3 for colour (BGR PNG), 1 for grayscale (infrared-like).",
 )
 @click.option(
-    "--workers", default=None, type=click.IntRange(1), help="Processes [default: all cores]."
+    "--workers", default=None, type=COUNT, help="Processes [default: all cores]."
 )
 @click.option(
     "--styles",
@@ -180,7 +181,7 @@ def styles_cmd() -> None:
 @click.option("--max-frames", type=COUNT, default=None, help="Stop after this many frames.")
 @click.option("--seed", type=SEED, default=None, help="World seed [default: the scenario's].")
 @click.option(
-    "--workers", default=None, type=click.IntRange(1), help="Processes [default: all cores]."
+    "--workers", default=None, type=COUNT, help="Processes [default: all cores]."
 )
 @SCHEDULER
 def clip_cmd(
