@@ -103,12 +103,20 @@ def _finite_info(info: ClipInfo) -> None:
     assert all(math.isfinite(v) for v in numbers), numbers
     assert info.fps > 0 and cam.width >= 1 and cam.height >= 1
     assert all(abs(v) <= 100 for v in info.lever_arm_body)
+    assert max(cam.fx, cam.fy) <= 1e7 and all(abs(v) <= 1e4 for v in cam.dist)
+    assert -cam.width <= cam.cx <= 2 * cam.width and -cam.height <= cam.cy <= 2 * cam.height
+    assert info.nav_accuracy.position_m <= 1e5 and info.nav_accuracy.attitude_deg <= 180
+    assert all(abs(v) <= 150 for v in info.extra.get("wind_ned", ()))
 
 
 @SETTINGS
 @given(key=st.sampled_from(CLIP_KEYS), value=st.one_of(VALUES, TRIPLES))
 @example(key="lever_arm_body", value=["a", "b", "c"])
 @example(key="lever_arm_body", value=[1e300, 0, 0])  # a unit slip, not a lever arm
+@example(key="camera.fx", value=1e300)
+@example(key="camera.cx", value=-1e300)
+@example(key="wind_ned", value=[1e300, 0, 0])
+@example(key="nav_accuracy.position_m", value=1e300)
 def test_clip_yaml_any_value_gives_a_header_or_a_line_naming_the_key(key, value) -> None:
     doc = _replaced(CLIP, key, value)
     # through YAML text, as a file gives it (tuples and such never reach the reader)

@@ -23,6 +23,14 @@ NAV_ACCURACY_KEYS = ("position_m", "attitude_deg", "time_offset_s")
 DIST_LENGTHS = (4, 5, 8, 12, 14)  #: OpenCV's distortion vector lengths
 #: the largest lever arm component, m (as --lever-arm): further from its INS is a unit slip
 LEVER_ARM_MAX_M = 100.0
+#: the largest focal length, px (a 0.02 deg field of view over 4,000 px)
+MAX_FOCAL_PX = 1e7
+#: the largest distortion coefficient's magnitude (OpenCV's rational terms reach the hundreds)
+MAX_DIST_COEFF = 1e4
+#: the largest stated 1-sigma accuracies: a position known to 100 km, an attitude to 180 deg
+MAX_NAV_SIGMA = {"position_m": 1e5, "attitude_deg": 180.0}
+#: the strongest wind, m/s (as --wind-ned)
+MAX_WIND_MS = 150.0
 
 
 def is_number(v: object) -> bool:
@@ -49,10 +57,7 @@ def parse_camera(cam: object, path: Path, probs: Problems) -> Camera | None:
         elif k in ("width", "height") and v != int(v):
             probs.add(path, f"camera.{k} must be a whole number, got {v!r}")
     dist = cam.get("dist", [0, 0, 0, 0, 0])
-    if not (
-        isinstance(dist, list) and len(dist) in DIST_LENGTHS and all(is_number(v) for v in dist)
-    ):
-        probs.add(path, f"camera.dist must be 4, 5, 8, 12 or 14 numbers, got {dist!r:.60}")
+    _camera_ranges(cam, dist, path, probs)
     if len(probs) > n:
         return None
     try:
@@ -68,6 +73,27 @@ def parse_camera(cam: object, path: Path, probs: Problems) -> Camera | None:
     except Exception as exc:  # the camera's own checks (ConfigError, ValueError)
         probs.add(path, f"camera: {getattr(exc, 'message', exc)}")
         return None
+
+
+def _camera_ranges(cam: dict, dist: object, path: Path, probs: Problems) -> None:
+    """The bounds of a camera's numbers beyond their sign: focal length, principal point,
+    distortion (each a problem on its own)."""
+    for k in ("fx", "fy"):
+        v = cam.get(k)
+        if is_number(v) and v > MAX_FOCAL_PX:
+            probs.add(path, f"camera.{k} must be at most {MAX_FOCAL_PX:g} px, got {v!r}")
+    for k, size in (("cx", "width"), ("cy", "height")):
+        v, n = cam.get(k), cam.get(size)
+        if is_number(v) and is_number(n) and n > 0 and not -n <= v <= 2 * n:
+            probs.add(path, f"camera.{k} must lie within [-{size}, 2 {size}] "
+                      f"(the principal point near the image), got {v!r}")
+    if not (
+        isinstance(dist, list) and len(dist) in DIST_LENGTHS and all(is_number(v) for v in dist)
+    ):
+        probs.add(path, f"camera.dist must be 4, 5, 8, 12 or 14 numbers, got {dist!r:.60}")
+    elif any(abs(v) > MAX_DIST_COEFF for v in dist):
+        probs.add(path, f"camera.dist coefficients must lie within ±{MAX_DIST_COEFF:g}, "
+                  f"got {dist!r:.60}")
 
 
 def parse_origin(org: object, path: Path, probs: Problems) -> GeoOrigin | None:
@@ -105,8 +131,12 @@ def check_optional_keys(data: dict, path: Path, probs: Problems) -> None:
 
 def _optional_keys(data: dict, path: Path, probs: Problems) -> None:
     """The optional keys whose type the scoring relies on (DESIGN.md)."""
-    if "wind_ned" in data and not _three_numbers(data["wind_ned"]):
-        probs.add(path, f"wind_ned must be three numbers (m/s), got {data['wind_ned']!r:.60}")
+    wind = data.get("wind_ned")
+    if "wind_ned" in data and (
+        not _three_numbers(wind) or any(abs(v) > MAX_WIND_MS for v in wind)  # type: ignore[union-attr]
+    ):
+        probs.add(path, f"wind_ned must be three numbers within ±{MAX_WIND_MS:g} m/s, "
+                  f"got {wind!r:.60}")
     ns = data.get("time_origin_ns", 0)
     if isinstance(ns, bool) or not isinstance(ns, int):
         probs.add(path, f"time_origin_ns must be a whole number of ns, got {ns!r:.40}")
@@ -163,8 +193,9 @@ def _nav_accuracy(data: dict, path: Path, probs: Problems) -> NavAccuracy | None
                 probs.add(path, f"nav_accuracy.{k} must be a number within ±60 s, got {v!r:.40}")
             else:
                 values[k] = float(v)
-        elif not is_number(v) or v <= 0:
-            probs.add(path, f"nav_accuracy.{k} must be a positive number, got {v!r:.40}")
+        elif not is_number(v) or not 0 < v <= MAX_NAV_SIGMA[k]:
+            probs.add(path, f"nav_accuracy.{k} must be a positive number up to "
+                      f"{MAX_NAV_SIGMA[k]:g}, got {v!r:.40}")
         else:
             values[k] = float(v)
     return NavAccuracy(**values) if len(probs) == n else None
