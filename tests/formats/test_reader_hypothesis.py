@@ -62,11 +62,13 @@ CLIP = {
     "wind_ned": [3.0, -2.0, 0.0],
     "terrain_alt_m": 500.0,
     "time_origin_ns": 1_700_000_000_000_000_000,
+    "sim": {"truth_time_s": 0.0},
 }
 CLIP_KEYS = ["format", "fps", "camera", "camera.width", "camera.fx", "camera.cx",
              "camera.dist", "origin", "origin.lat", "origin.alt", "lever_arm_body",
              "nav_accuracy", "nav_accuracy.position_m", "nav_accuracy.time_offset_s",
-             "wind_ned", "terrain_alt_m", "time_origin_ns", "sim", "truth_motion"]
+             "wind_ned", "terrain_alt_m", "time_origin_ns", "sim", "sim.truth_time_s",
+             "truth_motion"]
 
 
 def _replaced(doc: dict, dotted: str, value: object) -> dict:
@@ -107,6 +109,8 @@ def _finite_info(info: ClipInfo) -> None:
     assert -cam.width <= cam.cx <= 2 * cam.width and -cam.height <= cam.cy <= 2 * cam.height
     assert info.nav_accuracy.position_m <= 1e5 and info.nav_accuracy.attitude_deg <= 180
     assert all(abs(v) <= 150 for v in info.extra.get("wind_ned", ()))
+    sim = info.extra.get("sim", {})
+    assert math.isfinite(sim.get("truth_time_s", 0.0))
 
 
 @SETTINGS

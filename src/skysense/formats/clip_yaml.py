@@ -151,6 +151,10 @@ def _optional_keys(data: dict, path: Path, probs: Problems) -> None:
         )
     if "sim" in data and not isinstance(data["sim"], dict):  # nav_accuracy: _nav_accuracy
         probs.add(path, f"sim must be a mapping, got {data['sim']!r:.60}")
+    elif isinstance(data.get("sim"), dict) and "truth_time_s" in data["sim"]:
+        t0 = data["sim"]["truth_time_s"]  # the scoring's time of the truth boxes
+        if not is_number(t0):
+            probs.add(path, f"sim.truth_time_s must be a number (s), got {t0!r:.40}")
     if "truth_motion" in data:
         name = data["truth_motion"]
         if not isinstance(name, str) or not _inside_clip(name):
