@@ -58,7 +58,8 @@ BAG = ["data", "import-bag", "no-bag", "--out", "no-clip"]
         ([*BAG, "--origin", "95,11,500"], "--origin LAT must be in [-90, 90], got 95"),
         ([*BAG, "--lever-arm", "1e9,0,0"], "--lever-arm X must be in [-100, 100]"),
         ([*BAG, "--max-gap", "-inf"], "--max-gap must be a finite number > 0, got -inf"),
-        ([*BAG, "--fps", "abc"], "--fps must be a finite number > 0, got 'abc'"),
+        ([*BAG, "--fps", "abc"], "--fps must be a finite number in (0, 1000], got 'abc'"),
+        ([*BAG, "--every", "0"], "--every must be a whole number in [1, 1000000], got 0"),
     ],
 )
 def test_a_bad_option_is_one_line_naming_it_exit_2(args, expected, capsys) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from skysense.commands._common import COUNT, GEO_POINT, POSITIVE, Vector3
+from skysense.commands._common import GEO_POINT, POSITIVE, FiniteFloat, OptionInt, Vector3
 
 STORAGE = click.Choice(["sqlite3", "mcap"])
 
@@ -53,6 +53,9 @@ NEW_BAG = BagPathType(replace=False)
 LEVER_ARM = Vector3(limit=100.0)
 #: gimbal angles, deg
 GIMBAL_ANGLES = Vector3(limit=360.0, names="PAN,TILT,ROLL")
+#: images a second to keep, and every N-th image (ImportOptions' bounds)
+KEEP_FPS = FiniteFloat(0.0, 1000.0, low_open=True)
+EVERY = OptionInt(1, 1_000_000)
 
 
 def _names(value: str) -> tuple[str, str, str]:
@@ -152,9 +155,9 @@ def _conventions(world: str | None, body: str | None):
     help="Camera centre from the INS point, FRD, m [0,0,0].",
 )
 @click.option(
-    "--every", type=COUNT, default=1, show_default=True, help="Keep every N-th image."
+    "--every", type=EVERY, default=1, show_default=True, help="Keep every N-th image."
 )
-@click.option("--fps", type=POSITIVE, default=None,
+@click.option("--fps", type=KEEP_FPS, default=None,
               help="Keep at most this many images a second.")
 @click.option(
     "--max-gap",
