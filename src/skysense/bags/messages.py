@@ -17,6 +17,9 @@ from typing import Any
 import cv2
 import numpy as np
 
+from skysense.core.limits import pixels_problem
+from skysense.formats.images import image_size_from_header
+
 NS = 1_000_000_000
 
 IMAGE = "sensor_msgs/msg/Image"
@@ -142,6 +145,9 @@ def image_array(msg: object) -> np.ndarray:
         )
     ch, conversion = ENCODINGS[enc]
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    too_big = pixels_problem(w, h, f"image ({enc})")
+    if too_big is not None:  # its copy and conversion would double what the bag holds
+        raise MessageError(too_big)
     data = np.asarray(msg.data, np.uint8)
     if step < w * ch or data.size < h * step:
         raise MessageError(
@@ -160,13 +166,20 @@ def compressed_payload(msg: object) -> tuple[bytes, str, tuple[int, int]]:
     re-encoded without it, since clip frames have 1 or 3 channels.
 
     Raises:
-        MessageError: another format, bytes that do not decode, or not 8 bits.
+        MessageError: another format, bytes that do not decode, not 8 bits, or an image over
+            ``SKYSENSE_MAX_PIXELS`` (read from the header, before decoding).
     """
     fmt = str(msg.format).lower()
     suffix = ".png" if "png" in fmt else ".jpg" if ("jpeg" in fmt or "jpg" in fmt) else None
     if suffix is None:
         raise MessageError(f"compressed format '{msg.format}' is not supported (png, jpeg)")
     raw = np.asarray(msg.data, np.uint8)
+    size = image_size_from_header(raw.tobytes())
+    if size is None:
+        raise MessageError(f"compressed image ({msg.format}) does not decode")
+    too_big = pixels_problem(*size, f"compressed image ({msg.format})")
+    if too_big is not None:  # from the header: decoding it would allocate the pixels first
+        raise MessageError(too_big)
     img = cv2.imdecode(raw, cv2.IMREAD_UNCHANGED)
     if img is None:
         raise MessageError(f"compressed image ({msg.format}) does not decode")

@@ -25,7 +25,8 @@ from skysense.campaign.spec import (
     variant_of,
 )
 from skysense.core.errors import ConfigError
-from skysense.inference.config import PipelineConfig, load_pipeline_config
+from skysense.inference.config import PipelineConfig, load_pipeline_config, resolve_config_path
+from skysense.inference.grid import check_grid_budget
 
 
 @dataclass(frozen=True)
@@ -139,6 +140,7 @@ def _load(cfg: str, ov: dict, where: str, source: str, cache: dict) -> PipelineC
     if key not in cache:
         try:
             cache[key] = load_pipeline_config(cfg, overrides=ov)
+            check_grid_budget(cache[key].grid, resolve_config_path(cfg))  # before any run
         except ConfigError as exc:
             raise ConfigError(f"{where}: {exc}", source) from None
     return cache[key]

@@ -101,7 +101,8 @@ def run(
     import numpy as np
 
     from skysense.formats import read_clip
-    from skysense.inference.config import load_pipeline_config
+    from skysense.inference.config import load_pipeline_config, resolve_config_path
+    from skysense.inference.grid import check_grid_budget
     from skysense.inference.runner import run_clip
 
     source = mask_source or "model"
@@ -116,6 +117,7 @@ def run(
     if wind_ned is not None:
         overrides["wind.remove"], overrides["wind.ned_ms"] = True, list(wind_ned)
     config = load_pipeline_config(config_path, overrides=overrides)
+    check_grid_budget(config.grid, resolve_config_path(config_path))  # names the yaml
     clip = read_clip(clip_dir)
     segmenter = _segmenter(model, conf, threads) if source == "model" else None
     finish = None

@@ -111,14 +111,14 @@ def buffer_problem(nbytes: int, what: str, hint: str = "") -> str | None:
     Args:
         nbytes: the buffer's size, bytes.
         what: what it is, with its shape (``"input 1x3x65536x65536 float32"``).
-        hint: what to change, said in parentheses after the budget (``"grid.cell_m 0.01"``).
+        hint: what to change, said after the budget (``"use a larger grid.cell_m"``).
     """
     budget = max_buffer_bytes()
     if nbytes <= budget:
         return None
     tail = f"; {hint}" if hint else ""
     return (f"{what} needs {format_bytes(nbytes)}, over the {format_bytes(budget)} budget "
-            f"({MAX_BUFFER_ENV}{tail})")
+            f"({MAX_BUFFER_ENV}){tail}")
 
 
 def check_buffer(
@@ -134,7 +134,7 @@ def check_buffer(
         nbytes: the buffer's size, bytes (an estimate from shapes and dtypes).
         what: what it is, with its shape.
         source: the file whose contents asked for it (config, model), or None.
-        hint: what to change (a key and its value), said after the budget.
+        hint: what to change, said after the budget.
         error: the error type: ConfigError for a configuration, ModelFormatError for a model.
 
     Raises:

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from skysense.core.errors import DataError
+from skysense.core.limits import check_buffer, check_pixels
 from skysense.core.problems import Problem
 
 ANNOTATIONS_DIR = "annotations"
@@ -115,12 +116,18 @@ def instance_masks(index: CocoIndex, image_id: int) -> tuple[np.ndarray, np.ndar
     """(N, H, W) bool masks and (N,) class ids of one image's annotations.
 
     Raises:
-        DataError: a segmentation pycocotools cannot decode (naming the JSON and annotation).
+        DataError: a segmentation pycocotools cannot decode (naming the JSON and annotation);
+            an image record over ``SKYSENSE_MAX_PIXELS`` or masks over
+            ``SKYSENSE_MAX_BUFFER_MB`` (``core.limits``), before anything is decoded.
     """
     from pycocotools import mask as mask_utils
 
     im = index.images[image_id]
     h, w = int(im["height"]), int(im["width"])
+    n = len(index.anns.get(image_id, []))
+    check_pixels(w, h, index.file, f"image {image_id}'s record:")
+    check_buffer(n * h * w, f"image {image_id}'s {n} instance masks of {w}x{h}", index.file,
+                 error=DataError)
     masks, classes = [], []
     for a in index.anns.get(image_id, []):
         seg = a["segmentation"]

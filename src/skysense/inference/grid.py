@@ -12,14 +12,51 @@ when decay applies only where the camera could see.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
+from skysense.core.limits import check_buffer, format_bytes
 from skysense.inference.config import GridConfig
 
 #: 2D display states (``grid2d_states``).
 UNKNOWN, FREE, OCCLUDED, OCCUPIED = 0, 1, 2, 3
+#: half-width (m) of the dense 2D window around the aircraft (``Pipeline.radar``, the report's
+#: radar figure with its 20 km rings)
+RADAR_HALF_EXTENT_M = 20000.0
+#: peak bytes per cell of that window while it is built and drawn, measured with tracemalloc:
+#: 90 with ``free_occluded_2d`` (grid2d_states' float64 maps), 73 in the report's radar figure
+WINDOW_BYTES_PER_CELL = 96
+
+
+def window_size(half_extent_m: float, cell_m: float) -> int:
+    """Cells along each side of a dense window reaching ``half_extent_m`` around a cell."""
+    return 2 * math.ceil(half_extent_m / cell_m) + 1
+
+
+def check_grid_budget(
+    cfg: GridConfig, source: str | Path | None = None, half_extent_m: float = RADAR_HALF_EXTENT_M
+) -> None:
+    """Refuse a ``cell_m`` whose dense display window would pass ``SKYSENSE_MAX_BUFFER_MB``.
+
+    The grids themselves are sparse; the window around the aircraft is the one dense buffer
+    (S x S cells, S = 2 ceil(20 km / cell_m) + 1), so it is checked before the run starts.
+
+    Raises:
+        ConfigError: naming ``source`` (the pipeline yaml, where known), the window's size and
+            the budget, e.g. for ``cell_m`` 0.01: 4000001x4000001 cells need 1.4 PiB.
+    """
+    size = window_size(half_extent_m, cfg.cell_m)
+    cells = size * size
+    check_buffer(
+        cells * WINDOW_BYTES_PER_CELL,
+        f"grid.cell_m {cfg.cell_m:g}: the 2D grid's ±{half_extent_m / 1000:g} km window of "
+        f"{size}x{size} cells ({format_bytes(WINDOW_BYTES_PER_CELL)} a cell)",
+        source,
+        "use a larger grid.cell_m",
+    )
 
 
 class OccupancyGrid:
@@ -117,9 +154,9 @@ class OccupancyGrid:
         """
         if self.dims != 2:
             raise ValueError("dense_window needs a 2D grid")
-        n = int(np.ceil(half_extent_m / self.cfg.cell_m))
+        size = window_size(half_extent_m, self.cfg.cell_m)
+        n = size // 2
         k0 = np.floor(np.asarray(centre_ne, float)[:2] / self.cfg.cell_m).astype(np.int64) - n
-        size = 2 * n + 1
         out = np.zeros((size, size))
         rel = self.keys - k0
         inside = np.all((rel >= 0) & (rel < size), axis=1)

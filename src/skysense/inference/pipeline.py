@@ -32,7 +32,12 @@ from skysense.inference.filters import (
     homography_filter,
 )
 from skysense.inference.flight import FlightConditions
-from skysense.inference.grid import OccupancyGrid, grid2d_states
+from skysense.inference.grid import (
+    RADAR_HALF_EXTENT_M,
+    OccupancyGrid,
+    check_grid_budget,
+    grid2d_states,
+)
 from skysense.inference.mask_memory import MaskMemory
 from skysense.inference.plausibility import check_points
 from skysense.inference.range_smoothing import median_range
@@ -87,6 +92,7 @@ class Pipeline:
         h = config.plausibility.min_height_above_terrain_m
         #: the lowest plausible point height (m), or None (no terrain given, or the test off)
         self.floor_alt_m = None if terrain_alt_m is None or h is None else terrain_alt_m + h
+        check_grid_budget(config.grid)  # before a run allocates its dense display window
         self.grid2d = OccupancyGrid(config.grid, 2)
         self.grid3d = OccupancyGrid(config.grid, 3)
         self.tracks: list[Track] = []
@@ -365,7 +371,9 @@ class Pipeline:
 
     # --- display ------------------------------------------------------------------------
 
-    def radar(self, pose: Pose, half_extent_m: float = 20000.0) -> dict[str, np.ndarray]:
+    def radar(
+        self, pose: Pose, half_extent_m: float = RADAR_HALF_EXTENT_M
+    ) -> dict[str, np.ndarray]:
         """The 2D grid around the aircraft as the paper's figure 3a shows it.
 
         Returns:

@@ -7,7 +7,8 @@ NMS, and end-to-end heads (N, K, 6 + 32). torch is never imported.
 
 Errors (all ``skysense.core.errors.SkysenseError``, one line each):
     ModelFormatError: the file is missing, not ONNX, truncated, not a segmentation model, its
-        outputs do not have the YOLOv8-seg shapes, or its metadata ``conf`` is not in (0, 1).
+        outputs do not have the YOLOv8-seg shapes, its metadata ``conf`` is not in (0, 1), or
+        its input size needs buffers over ``SKYSENSE_MAX_BUFFER_MB`` (``core.limits``).
     ConfigError: a ``conf`` argument outside [0, 1].
     DataError: an image cannot be read or is not 8-bit.
     ShapeError: an image array has neither 2 dimensions nor 3 with 1, 3 or 4 channels.
@@ -25,6 +26,8 @@ import cv2
 import numpy as np
 
 from skysense.core.errors import ConfigError, DataError, ModelFormatError, ShapeError
+from skysense.core.limits import check_buffer, check_pixels
+from skysense.formats.images import image_size_from_header
 from skysense.formats.model import (
     DEFAULT_CONF,
     INPUT_NAME,
@@ -53,11 +56,15 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
     """Read an 8-bit image as OpenCV does (BGR, or 2-D for grayscale).
 
     Raises:
-        DataError: the file is missing, not an image, or not 8-bit.
+        DataError: the file is missing, not an image, not 8-bit, or over
+            ``SKYSENSE_MAX_PIXELS`` (from its header, before decoding).
     """
     p = Path(path)
     if not p.is_file():
         raise DataError("image file not found", p)
+    size = image_size_from_header(p)
+    if size is not None:  # an unknown header is left to OpenCV, which refuses it below
+        check_pixels(*size, p)
     img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
     if img is None:
         raise DataError("cannot read image (not an image file, or truncated)", p)
@@ -191,6 +198,7 @@ class Segmenter:
             size = imgsz if imgsz is not None else md.imgsz or _DEFAULT_IMGSZ
             self.input_shape = ((size, size) if isinstance(size, int)
                                 else (int(size[0]), int(size[1])))
+        self._check_input_budget(inp.name, bool(h and w))
 
         outs = self._session.get_outputs()
         det = self._pick(outs, OUTPUT_DETECTIONS, 3)
@@ -216,6 +224,27 @@ class Segmenter:
             if not self.names:
                 self.names = {i: str(i) for i in range(nc)}
         self.end2end = bool(self.end2end)
+
+    def _check_input_budget(self, name: str, static: bool) -> None:
+        """Refuse an input size whose buffers pass ``SKYSENSE_MAX_BUFFER_MB`` before any exists.
+
+        Counted per input pixel and batch item: the input tensor (C x the float size), the
+        letterboxed uint8 image (C) and the float32 mask prototypes at 1/4 resolution
+        (32 x 4 / 16 = 8 bytes); a declared 1x3x65536x65536 input would need 92 GiB.
+        """
+        h, w = self.input_shape
+        n = self.batch or 1
+        itemsize = np.dtype(self._input_dtype).itemsize
+        per_px = self.channels * itemsize + self.channels + NUM_MASKS * 4 // 16
+        dtype = "float16" if itemsize == 2 else "float32"
+        check_buffer(
+            n * h * w * per_px,
+            f"input {name!r} of {n}x{self.channels}x{h}x{w} {dtype} (with its letterboxed "
+            "image and mask prototypes)",
+            self.path,
+            "export the model at a smaller imgsz" if static else "give a smaller imgsz",
+            error=ModelFormatError,
+        )
 
     @staticmethod
     def _pick(outs, name: str, rank: int):
