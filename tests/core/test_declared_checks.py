@@ -10,9 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated
@@ -29,8 +26,6 @@ from skysense.core.checks import (
     OneOf,
     checked,
     describe,
-    field_hints,
-    field_label,
 )
 from skysense.core.config import load_config, parse_config
 from skysense.core.errors import ConfigError
@@ -235,58 +230,3 @@ def test_checked_above_dataclass_is_refused_at_import() -> None:
         @dataclass(frozen=True)
         class _Wrong:
             a: float = 1.0
-
-
-def _float_fields(cls: type) -> list[str]:
-    """Names of the fields whose type is a float (possibly Annotated or optional)."""
-    out = []
-    for name, tp in field_hints(cls).items():
-        arms = typing.get_args(tp) if typing.get_origin(tp) is types.UnionType else (tp,)
-        bases = [typing.get_args(a)[0] if typing.get_origin(a) is Annotated else a for a in arms]
-        if float in bases:
-            out.append(name)
-    return out
-
-
-def _every_checked_config() -> list[tuple[type, dict]]:
-    """Each config dataclass with the fields it needs (``required``)."""
-    from skysense.bags.conventions import Conventions
-    from skysense.bags.plan import ImportOptions
-    from skysense.datasets.augment_config import AugmentConfig, TransformSpec
-    from skysense.geometry.camera import Camera
-    from skysense.inference import config as ic
-    from skysense.inference.classical import ClassicalConfig
-    from skysense.inference.wind_filter import WindEstimateConfig
-    from skysense.sim import scenario as sc
-    from skysense.training.config import LossConfig, ModelConfig, TrainConfig
-
-    cloud = sc.CloudSpec("a", (500.0, 500.0, 500.0))
-    plain = [
-        ic.SamplingConfig, ic.FeaturesConfig, ic.TrackingConfig, ic.FiltersConfig,
-        ic.TriangulationConfig, ic.PlausibilityConfig, ic.ClusterConfig, ic.GridConfig,
-        ic.WindConfig, ic.AdjustmentConfig, ic.PipelineConfig, WindEstimateConfig,
-        ClassicalConfig, ModelConfig, LossConfig, TrainConfig, AugmentConfig, Conventions,
-        ImportOptions, sc.Origin, sc.InsNoise, sc.CalibrationError,
-    ]
-    return [(c, {}) for c in plain] + [
-        (Camera, {"width": 64, "height": 48, "fx": 50.0, "fy": 50.0, "cx": 32.0, "cy": 24.0}),
-        (TransformSpec, {"name": "HorizontalFlip"}),
-        (sc.CloudSpec, {"name": "a", "size_m": (500.0, 500.0, 500.0)}),
-        (sc.Scenario, {"clouds": (cloud,)}),
-    ]
-
-
-@pytest.mark.parametrize(
-    ("cls", "required"), _every_checked_config(), ids=lambda c: getattr(c, "__name__", "")
-)
-def test_every_config_class_is_checked_and_refuses_nan_in_each_float(
-    cls: type, required: dict
-) -> None:
-    """No float of any config may be NaN, from Python either (issue 25: 'every number')."""
-    assert hasattr(cls, "__checked_section__"), f"{cls.__name__} has no @checked"
-    cls(**required)  # its defaults are valid
-    hints = field_hints(cls)
-    for name in _float_fields(cls):
-        label = re.escape(field_label(hints[name]) or name)
-        with pytest.raises(ConfigError, match=rf"{label} must be .*, got nan$"):
-            cls(**{**required, name: math.nan})

@@ -11,10 +11,12 @@ import dataclasses
 import difflib
 import math
 import numbers
+import os
 import types
 import typing
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import numpy as np
@@ -345,6 +347,12 @@ def check_typed(tp: Any, value: Any, key: str, finite: bool = True) -> None:  # 
             for i, v in enumerate(value):
                 check_typed(args[0], v, f"{key}[{i}]")
         return
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{key} must be a mapping, got {shown(value)}")
+        return
+    if tp is Path and not isinstance(value, (str, os.PathLike)):
+        raise ConfigError(f"{key} must be a path, got {shown(value)}")
     if tp is bool:
         if not isinstance(value, (bool, np.bool_)):
             raise ConfigError(f"{key} must be true or false, got {shown(value)}")
@@ -360,6 +368,8 @@ def check_typed(tp: Any, value: Any, key: str, finite: bool = True) -> None:  # 
             check_constraints(value, (), key, number=True)
     elif tp is str and not isinstance(value, str):
         raise ConfigError(f"{key} must be a string, got {shown(value)}")
+    elif dataclasses.is_dataclass(tp) and not isinstance(value, tp):
+        raise ConfigError(f"{key} must be a {tp.__name__}, got {shown(value)}")
 
 
 _HINTS: dict[type, dict[str, Any]] = {}

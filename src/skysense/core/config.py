@@ -144,10 +144,13 @@ def _build(cls: type, data: Any, source: str, prefix: str) -> Any:
             raise ConfigError(f"missing required key '{prefix}{name}'", source)
     try:
         return cls(**kwargs)
-    except ConfigError as exc:  # a rule across fields (__post_init__): it names its keys
+    except ConfigError as exc:  # a rule across fields (__post_init__)
         if exc.path is not None:
             raise
-        raise ConfigError(exc.message, source) from None
+        message = exc.message
+        if prefix and not message.startswith(where):  # say which item of a list it is
+            message = f"{where}: {message}"
+        raise ConfigError(message, source) from None
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"{where}: {exc}", source) from exc
 
