@@ -50,10 +50,12 @@ class Detections:
 
     @classmethod
     def empty(cls, nm: int) -> Detections:
+        """No detections, with ``nm`` mask coefficients each (the shapes stay consistent)."""
         return cls(np.zeros((0, 4), np.float32), np.zeros(0, np.float32), np.zeros(0, np.int64),
                    np.zeros((0, nm), np.float32))
 
     def take(self, idx: np.ndarray) -> Detections:
+        """The detections at ``idx`` (an index array or a boolean mask), every field alike."""
         return Detections(self.boxes[idx], self.scores[idx], self.classes[idx], self.coeffs[idx])
 
 

@@ -69,6 +69,9 @@ def iteration_row(
     hi: np.ndarray | None,
     centres: np.ndarray | None,
 ) -> dict:
+    """One iterations.csv row: the update's counts and timings, the occupied cells and, given
+    the truth boxes (``lo``, ``hi``: (K, 3) NED corners; ``centres``: (K, 3)), how many are
+    inside, the outside cells' distance bins and the distance to the nearest cloud."""
     row: dict = {
         "frame": up.frame,
         "t": up.t,
@@ -112,6 +115,8 @@ def sample_record(up: Update, pipe: Pipeline) -> dict[str, np.ndarray]:
 
 
 def snapshot(pipe: Pipeline, up: Update, label: str, dist: float) -> dict[str, np.ndarray]:
+    """The 3D grid's occupied cells and the 2D grid around the aircraft (figure 3a) at one
+    sample frame, as arrays for grid.npz (``label`` names it, ``dist``: nearest cloud, m)."""
     keys, p = pipe.grid3d.occupied()
     radar = pipe.radar(up.pose)
     return {
