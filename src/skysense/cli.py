@@ -3,11 +3,14 @@
 Each sub-command lives in ``skysense.commands.<name>`` and is imported only when it runs, so
 ``skysense --help`` is fast and the runtime commands never import torch. A SkysenseError
 becomes one line on stderr and exit code 1; usage errors exit 2; ``--debug`` shows tracebacks.
+An OSError that reaches here (a write the system refused outside ``core.files``) is one line
+too, worded by ``core.files.fault_words``.
 """
 
 from __future__ import annotations
 
 import importlib
+import sqlite3
 import sys
 
 import click
@@ -87,16 +90,34 @@ def main(argv: list[str] | None = None) -> int:
             raise
         click.echo(f"error: {exc}", err=True)
         return 1
-    except ImportError as exc:  # an optional extra not installed: one line with the pip command
-        missing = missing_extra(exc)
-        if missing is None or debug:
+    except (ImportError, OSError, sqlite3.OperationalError) as exc:
+        # an optional extra not installed (one line with the pip command), or the last resort
+        # for a write the system refused
+        line = None if debug else (
+            missing_extra(exc) if isinstance(exc, ImportError) else os_error_line(exc))
+        if line is None:
             raise
-        click.echo(f"error: {missing}", err=True)
+        click.echo(f"error: {line}", err=True)
         return 1
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)
         return 130
     return 0
+
+
+def os_error_line(exc: BaseException) -> str | None:
+    """An OSError (with an errno) or sqlite3's refused write as one line naming the path;
+    None for one that is a bug (no errno, or another sqlite3 error)."""
+    from skysense.core.files import WRITE_ONLY, fault_words, shown_path
+
+    words = fault_words(exc)
+    if words is None:
+        return None
+    name = getattr(exc, "filename", None)
+    if isinstance(exc, sqlite3.OperationalError):
+        return f"cannot write a database: {words}"
+    shown = f"{shown_path(name)}: " if isinstance(name, str) else ""
+    return f"cannot write {shown}{words}" if exc.errno in WRITE_ONLY else f"{shown}{words}"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import shutil
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +19,7 @@ import yaml
 
 from skysense.bags.metadata import check_metadata, check_metadata_yaml
 from skysense.core.errors import ConfigError, DataError
-from skysense.core.files import aside_path, swap_in
+from skysense.core.files import aside_path, swap_in, writing
 from skysense.core.yamlsafe import safe_load_bounded
 
 META_KEY = "skysense"
@@ -96,24 +96,27 @@ def bag_writer(out: Path, storage: str = "sqlite3", replace: bool = False) -> It
     check_bag_target(out, replace)
     if storage not in STORAGES:
         raise DataError(f"storage must be one of {STORAGES}, got {storage!r}", out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     # the writer names its storage file after its folder: stage as ASIDE/NAME, not as ASIDE
     aside = aside_path(out, ".partial")
-    aside.mkdir()
     tmp = aside / out.name
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-    writer = Writer(tmp, version=Writer.VERSION_LATEST, storage_plugin=plugin)
-    try:
-        writer.open()
-        yield writer
-        writer.close()
-        check_bag_target(out, replace)
-        swap_in(tmp, out)
-    except BaseException:
-        writer.abort()
-        raise
-    finally:
-        shutil.rmtree(aside, ignore_errors=True)
+    earlier = out if out.exists() else None  # check_bag_target let only a bag through
+    with writing(out, aside, kept=earlier, what="bag"):  # sqlite's "disk is full" too
+        out.parent.mkdir(parents=True, exist_ok=True)
+        aside.mkdir()
+        writer = Writer(tmp, version=Writer.VERSION_LATEST, storage_plugin=plugin)
+        try:
+            writer.open()
+            yield writer
+            writer.close()
+            check_bag_target(out, replace)
+            swap_in(tmp, out)
+        except BaseException:
+            with suppress(Exception):  # a full disk can fail the rollback too; keep the cause
+                writer.abort()
+            raise
+        finally:
+            shutil.rmtree(aside, ignore_errors=True)
 
 
 def check_bag_target(out: Path, replace: bool) -> None:

@@ -7,6 +7,7 @@ only run ``task.execute_run``; they need the same skysense and the same paths.
 
 from __future__ import annotations
 
+import shutil
 import time
 import uuid
 from collections.abc import Callable
@@ -25,7 +26,7 @@ from skysense.campaign.summary import (
     write_summary,
 )
 from skysense.campaign.task import RunTask, execute_run, one_line
-from skysense.core.files import check_replaceable, recover_folder, write_text_atomic
+from skysense.core.files import check_replaceable, recover_folder, write_text_atomic, writing
 from skysense.core.progress import progress_bar, progress_enabled
 
 CAMPAIGN_FILE = "campaign.yaml"  #: the resolved campaign, written into its folder (the marker)
@@ -149,9 +150,17 @@ def run_campaign(
     t0 = time.perf_counter()
     folder = Path(folder)
     check_replaceable(folder, CAMPAIGN_FILE, "campaign")
-    (folder / RUNS_DIR).mkdir(parents=True, exist_ok=True)
-    write_text_atomic(folder / CAMPAIGN_FILE, resolved_yaml(campaign))
-    rows, todo = plan(campaign, folder, force)
+    new = not folder.exists()
+    try:
+        with writing(folder, folder):
+            (folder / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+        write_text_atomic(folder / CAMPAIGN_FILE, resolved_yaml(campaign))
+        rows, todo = plan(campaign, folder, force)
+        write_summary(folder, campaign.name, [rows[s.name] for s in campaign.runs])
+    except BaseException:
+        if new:  # a refused write before any run: leave nothing behind
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
     last = [0.0]
 
     def ordered() -> list[dict]:
@@ -162,7 +171,6 @@ def run_campaign(
             write_summary(folder, campaign.name, ordered())
             last[0] = time.perf_counter()
 
-    write_summary(folder, campaign.name, ordered())
     reused = len(campaign.runs) - len(todo)
     echo(f"campaign '{campaign.name}': {len(campaign.runs)} runs, {reused} finished earlier with "
          f"the same inputs, {len(todo)} to run")

@@ -45,3 +45,25 @@ class ShapeError(SkysenseError, ValueError):
         self.expected = list(expected)
         shown = "(" + ", ".join(str(e) for e in expected) + ")"
         super().__init__(f"{name} has shape {self.actual}, expected {shown}")
+
+
+class WriteError(SkysenseError):
+    """The system refused a write (permission, read-only or full filesystem, a file in the way).
+
+    Raised by ``skysense.core.files`` in place of the OSError, so every command reports it as
+    one line; what was there before is kept.
+
+    Args:
+        path: the path the user asked for, or the file that failed (never a hidden staging name).
+        reason: what happened, in words (``"read-only filesystem"``).
+        kept: the earlier output that is still in place, said in the message, or None.
+        what: the kind of output that was kept (``"run"``).
+    """
+
+    def __init__(self, path: str | Path, reason: str, kept: str | Path | None = None,
+                 what: str = "output") -> None:
+        self.reason, self.what = reason, what
+        self.kept = None if kept is None else Path(kept)
+        note = "" if kept is None else f"; the earlier {what} at {kept} was kept"
+        super().__init__(f"cannot write {path}: {reason}{note}")
+        self.path = Path(path)

@@ -9,6 +9,10 @@ so the target path holds either the old folder or the new one at every instant.
 Temporary names are ``.NAME.<random>.tmp`` (files) and ``.NAME.staging-<pid>-<random>/NAME``
 (folders); they are never ``mkstemp``'s, whose files are private (0o600): a report moved into
 place from one would not be readable by others.
+
+A write the system refuses (permission, a read-only or full filesystem, a file where a folder
+should be, a busy mount point) leaves as one :class:`~skysense.core.errors.WriteError` that
+names the user's path, not a hidden one, and says whether the earlier output was kept.
 """
 
 from __future__ import annotations
@@ -19,13 +23,15 @@ import errno
 import json
 import math
 import os
+import re
 import secrets
 import shutil
+import sqlite3
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
-from skysense.core.errors import DataError
+from skysense.core.errors import DataError, WriteError
 
 _STAGING = ".staging-"
 
@@ -44,18 +50,19 @@ def open_atomic(path: str | Path, mode: str = "wb", **kwargs: Any) -> Iterator[I
     or ``"w"`` (text, UTF-8 unless ``encoding`` is given).
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = aside_path(path, path.suffix or ".tmp")
     if "b" not in mode:
         kwargs.setdefault("encoding", "utf-8")
         kwargs.setdefault("newline", "")
-    try:
-        with open(tmp, mode.replace("w", "x"), **kwargs) as fh:
-            yield fh
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with writing(path, tmp):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            with open(tmp, mode.replace("w", "x"), **kwargs) as fh:
+                yield fh
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
 
 
 def write_via(path: str | Path, write: Callable[[Path], object], suffix: str | None = None) -> None:
@@ -63,13 +70,14 @@ def write_via(path: str | Path, write: Callable[[Path], object], suffix: str | N
     name: ``np.savez``, OctoMap, ONNX), then move it into place; on an exception the sibling
     is removed and ``path`` is untouched."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = aside_path(path, path.suffix if suffix is None else suffix)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with writing(path, tmp):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            write(tmp)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
 
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:
@@ -180,7 +188,13 @@ def swap_in(staged: Path, out: Path) -> None:
         return
     if out.exists():
         os.replace(out, wrapper / "old")  # fallback: a kill here is undone by recover_folder
-    os.replace(staged, out)
+        try:
+            os.replace(staged, out)
+        except BaseException:
+            os.replace(wrapper / "old", out)  # the second rename failed: put the old one back
+            raise
+    else:
+        os.replace(staged, out)
     shutil.rmtree(wrapper, ignore_errors=True)
 
 
@@ -205,27 +219,156 @@ def staged_folder(
         DataError: ``out`` is a file or another kind of folder.
     """
     out = Path(out)
-    recover_folder(out)
+    with writing(out, out.parent):  # a stale staging beside ``out`` is removed first
+        recover_folder(out)
     check_replaceable(out, marker, what)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    earlier = out if (out / marker).is_file() else None
     wrapper = out.parent / f".{out.name}{_STAGING}{os.getpid()}-{secrets.token_hex(4)}"
-    wrapper.mkdir()
     staged = wrapper / out.name
+    with writing(out, wrapper, kept=earlier, what=what):
+        out.parent.mkdir(parents=True, exist_ok=True)
+        wrapper.mkdir()
+        try:
+            if keep and out.is_dir():
+                _copy_tree(out, staged)
+            else:
+                staged.mkdir()
+            yield staged
+            swap_in(staged, out)
+        except BaseException:
+            shutil.rmtree(wrapper, ignore_errors=True)
+            raise
+
+
+def _copy_tree(src: Path, dst: Path) -> None:
+    """Copy a folder, hard-linking its files (every writer here replaces files by rename,
+    never in place); the first failure is raised as itself, with its errno, not as the
+    errno-less ``shutil.Error`` that ``copytree`` collects."""
+    failed: list[OSError] = []
+
+    def link_or_copy(s: str, d: str) -> None:
+        try:
+            os.link(s, d)
+        except OSError:
+            try:
+                shutil.copy2(s, d)
+            except OSError as exc:
+                failed.append(exc)
+                raise
+
     try:
-        if keep and out.is_dir():
-            shutil.copytree(out, staged, copy_function=_link_or_copy, symlinks=True)
-        else:
-            staged.mkdir()
-        yield staged
-        swap_in(staged, out)
-    except BaseException:
-        shutil.rmtree(wrapper, ignore_errors=True)
+        shutil.copytree(src, dst, copy_function=link_or_copy, symlinks=True)
+    except shutil.Error:
+        if failed:
+            raise failed[0] from None
         raise
 
 
-def _link_or_copy(src: str, dst: str) -> None:
-    """Hard-link a file (every writer here replaces files by rename, never in place)."""
+# ----------------------------------------------------------------------------------------------
+# refused writes
+
+#: errno -> what happened, in words: the one table behind every command's write errors
+WRITE_FAULTS: dict[int, str] = {
+    errno.EACCES: "permission denied",
+    errno.EPERM: "permission denied",
+    errno.EROFS: "read-only filesystem",
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "no space left on the device (disk quota exceeded)",
+    errno.EFBIG: "file too large for the filesystem",
+    errno.ENOTDIR: "not a folder",
+    errno.EEXIST: "exists already",
+    errno.EISDIR: "is a folder, not a file",
+    errno.EBUSY: "busy (a mount point?)",
+    errno.ENAMETOOLONG: "name too long for the filesystem",
+    errno.EIO: "input/output error (a failing disk?)",
+    errno.ENOENT: "no such file or folder",
+}
+#: the errnos that only a write meets (the CLI says "cannot write" for these without knowing)
+WRITE_ONLY = frozenset({errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EBUSY,
+                        errno.EEXIST})
+#: sqlite3's messages for a refused write (it raises OperationalError, no errno) -> words
+_SQLITE_FAULTS = (
+    ("disk is full", WRITE_FAULTS[errno.ENOSPC]),
+    ("readonly database", "read-only (filesystem or permissions)"),
+    ("unable to open database", "cannot create the database file"),
+    ("disk i/o error", WRITE_FAULTS[errno.EIO]),
+)
+_HIDDEN_FOLDER = re.compile(r"\.(?P<name>.+)(?:\.staging-\d+-[0-9a-f]+|\.[0-9a-f]{12}\.partial)")
+_HIDDEN_FILE = re.compile(r"\.(?P<name>.+)\.[0-9a-f]{12}(?:\.[^./]+)?")
+
+
+def fault_words(exc: BaseException) -> str | None:
+    """What a refused write was, in words (:data:`WRITE_FAULTS`); None for another error."""
+    if isinstance(exc, sqlite3.OperationalError):
+        text = str(exc).lower()
+        return next((words for key, words in _SQLITE_FAULTS if key in text), None)
+    if not isinstance(exc, OSError) or exc.errno is None:
+        return None
+    if exc.errno in (errno.ENOTDIR, errno.EEXIST):
+        blocker = _file_in_the_way(exc.filename)
+        if blocker is not None:
+            return f"not a folder ({shown_path(blocker)} is a file)"
+    return WRITE_FAULTS.get(exc.errno) or os.strerror(exc.errno).lower()
+
+
+def _file_in_the_way(name: str | bytes | None) -> Path | None:
+    """The nearest of ``name`` and its parents that exists and is not a folder."""
+    if not isinstance(name, str):
+        return None
+    for p in (Path(name), *Path(name).parents):
+        if p.exists() or p.is_symlink():
+            return None if p.is_dir() else p
+    return None
+
+
+def shown_path(path: str | Path) -> Path:
+    """``path`` as the user knows it: staging folders and hidden temp names taken out.
+
+    ``runs/.c250.staging-41-ab12cd34/c250/.metrics.json.0a1b2c3d4e5f.json`` becomes
+    ``runs/c250/metrics.json``.
+    """
+    parts = Path(path).parts
+    shown: list[str] = []
+    for i, part in enumerate(parts):
+        folder, file = _HIDDEN_FOLDER.fullmatch(part), _HIDDEN_FILE.fullmatch(part)
+        last = i + 1 == len(parts)
+        if folder and not last and parts[i + 1] == folder["name"]:
+            continue
+        hidden = folder or file
+        shown.append(hidden["name"] if hidden and last else part)
+    return Path(*shown) if shown else Path(path)
+
+
+@contextlib.contextmanager
+def writing(
+    target: str | Path, *inside: str | Path, kept: str | Path | None = None,
+    what: str = "output",
+) -> Iterator[None]:
+    """Turn a write the system refuses inside the block into a :class:`WriteError`.
+
+    Args:
+        target: the path the user asked for; named unless the failure is below ``inside``.
+        inside: the hidden files or folders being written for ``target``; a failure below
+            one is named by its place in ``target`` (:func:`shown_path`).
+        kept: the earlier output still in place, said in the message.
+        what: the kind of output (``"run"``).
+
+    An OSError on another path (not ``target``, its parents or below ``inside``) is a read
+    and passes unchanged, as does any error that is not a refused write.
+    """
+    target = Path(target)
     try:
-        os.link(src, dst)
-    except OSError:
-        shutil.copy2(src, dst)
+        yield
+    except WriteError as exc:
+        if kept is None or exc.kept is not None:
+            raise
+        raise WriteError(exc.path, exc.reason, kept, what) from exc
+    except (OSError, sqlite3.OperationalError) as exc:
+        reason = fault_words(exc)
+        names = [Path(n) for n in (getattr(exc, "filename", None), getattr(exc, "filename2", None))
+                 if isinstance(n, str)]
+        below = [n for n in names if any(n == Path(d) or Path(d) in n.parents for d in inside)]
+        if reason is None or (names and not below and not any(
+                n == target or n in target.parents for n in names)):
+            raise
+        raise WriteError(shown_path(below[0] if below else target), reason, kept, what) from exc

@@ -71,8 +71,11 @@ def write_image(path: Path, image: np.ndarray) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     params = [cv2.IMWRITE_JPEG_QUALITY, 95] if path.suffix.lower() in (".jpg", ".jpeg") else [
         cv2.IMWRITE_PNG_COMPRESSION, 1]
-    if not cv2.imwrite(str(path), image, params):
-        raise DataError("cannot write image", path)
+    ok, buf = cv2.imencode(path.suffix, image, params)
+    if not ok:
+        raise DataError("cannot encode image", path)
+    # not cv2.imwrite: it says only False where a full disk or a refused write has an errno
+    path.write_bytes(buf.tobytes())
 
 
 def write_sample(
