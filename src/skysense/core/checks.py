@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import numbers
 import os
@@ -177,10 +178,25 @@ def shown(value: Any) -> str:
 
 
 def _flat(metadata: Iterable[Any]) -> list[Any]:
+    """The metadata with ``Interval`` and ``Len`` opened into their bounds."""
+    meta = tuple(metadata)
+    try:
+        return list(_flat_cached(meta))
+    except TypeError:  # unhashable metadata of someone else's
+        return list(_flat_open(meta))
+
+
+@functools.lru_cache(maxsize=1024)
+def _flat_cached(meta: tuple[Any, ...]) -> tuple[Any, ...]:
+    # cached: GroupedMetadata is a runtime Protocol, and isinstance on it is slow
+    return _flat_open(meta)
+
+
+def _flat_open(meta: tuple[Any, ...]) -> tuple[Any, ...]:
     out: list[Any] = []
-    for m in metadata:
-        out.extend(_flat(m) if isinstance(m, GroupedMetadata) else [m])
-    return out
+    for m in meta:
+        out.extend(_flat_open(tuple(m)) if isinstance(m, GroupedMetadata) else [m])
+    return tuple(out)
 
 
 def _fmt(v: Any) -> str:
@@ -373,6 +389,7 @@ def check_typed(tp: Any, value: Any, key: str, finite: bool = True) -> None:  # 
 
 
 _HINTS: dict[type, dict[str, Any]] = {}
+_LABELS: dict[type, dict[str, str | None]] = {}
 
 
 def field_hints(cls: type) -> dict[str, Any]:
@@ -404,9 +421,12 @@ def check_fields(obj: Any, section: str = "") -> None:
         section: the key path in front of each field's name in messages (``"grid"``).
     """
     prefix = f"{section}." if section else ""
-    for name, tp in field_hints(type(obj)).items():
-        label = field_label(tp) or f"{prefix}{name}"
-        check_typed(tp, getattr(obj, name), label)
+    hints = field_hints(type(obj))
+    labels = _LABELS.get(type(obj))
+    if labels is None:
+        labels = _LABELS[type(obj)] = {name: field_label(tp) for name, tp in hints.items()}
+    for name, tp in hints.items():
+        check_typed(tp, getattr(obj, name), labels[name] or f"{prefix}{name}")
 
 
 def checked(section: str = "") -> Callable[[type[T]], type[T]]:
