@@ -29,6 +29,7 @@ from skysense.core.checks import (
 )
 from skysense.core.config import load_config, parse_config
 from skysense.core.errors import ConfigError
+from skysense.core.paths import known_configs
 from skysense.inference.config import (
     FeaturesConfig,
     GridConfig,
@@ -96,8 +97,10 @@ def test_an_empty_pipeline_file_is_an_error_not_the_paper(tmp_path: Path, text: 
     p = _yaml(tmp_path, text)
     with pytest.raises(ConfigError) as err:
         load_pipeline_config(p)
-    assert str(err.value).startswith(
-        f"{p}: empty config file (give at least one key, or use the paper config: --config paper"
+    shipped = ", ".join(known_configs("pipeline"))  # default, flight, paper
+    assert str(err.value) == (
+        f"{p}: empty config file (give at least one key, or use the paper config: --config paper; "
+        f"shipped: {shipped})"
     )
     assert "\n" not in str(err.value)
 

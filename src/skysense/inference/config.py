@@ -248,7 +248,7 @@ def load_pipeline_config(
     Raises:
         ConfigError: missing file, unknown key (with "did you mean"), wrong type or value.
     """
-    hint = "or use the paper config: --config paper (shipped: {})".format(
+    hint = "or use the paper config: --config paper; shipped: {}".format(
         ", ".join(known_configs("pipeline"))
     )
     return load_config(

@@ -169,7 +169,7 @@ class TrainConfig:
 def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TrainConfig:
     """Load ``configs/train/X.yaml`` (unknown keys are refused, naming the key and file)."""
     shipped = ", ".join(known_configs("train"))
-    hint = f"or use a shipped recipe: --config {shipped.split(', ')[0]} (shipped: {shipped})"
+    hint = f"or use a shipped recipe: --config {shipped.split(', ')[0]}; shipped: {shipped}"
     cfg = load_config(path, TrainConfig, overrides=overrides, empty_hint=hint)
     if cfg.augment is not None:
         augment_config(cfg, source=str(path))  # validate now, not in the middle of training
