@@ -198,6 +198,7 @@ def _every_checked_config() -> list[tuple[type, dict]]:
     from skysense.inference.classical import ClassicalConfig
     from skysense.inference.wind_filter import WindEstimateConfig
     from skysense.sim import scenario as sc
+    from skysense.sim.styles import Recipe
     from skysense.training.config import LossConfig, ModelConfig, TrainConfig
 
     cloud = sc.CloudSpec("a", (500.0, 500.0, 500.0))
@@ -206,7 +207,7 @@ def _every_checked_config() -> list[tuple[type, dict]]:
         ic.TriangulationConfig, ic.PlausibilityConfig, ic.ClusterConfig, ic.GridConfig,
         ic.WindConfig, ic.AdjustmentConfig, ic.PipelineConfig, WindEstimateConfig,
         ClassicalConfig, ModelConfig, LossConfig, TrainConfig, AugmentConfig, Conventions,
-        ImportOptions, sc.Origin, sc.InsNoise, sc.CalibrationError,
+        ImportOptions, sc.Origin, sc.InsNoise, sc.CalibrationError, Recipe,
     ]
     return [(c, {}) for c in plain] + [
         (Camera, {"width": 64, "height": 48, "fx": 50.0, "fy": 50.0, "cx": 32.0, "cy": 24.0}),
@@ -251,4 +252,5 @@ def test_python_construction_with_any_value_is_an_object_or_one_line(
         text = str(exc)
         assert "\n" not in text, text
         label = field_label(hints[name]) or name
-        assert label in text or "unknown transform" in text, (name, text)
+        # two rules name the value instead: an unknown transform, a name of no such style
+        assert label in text or re.search(r"unknown transform|is not an? \w+ style", text), text

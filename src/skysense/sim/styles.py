@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from skysense.core.checks import checked
 from skysense.core.errors import ConfigError
 
 #: name -> (kind, one-line description); kinds are "cloud", "ground" and "effect"
@@ -175,6 +176,7 @@ def _fields(s: StyleSet) -> dict[str, tuple[str, ...]]:
 
 
 @dataclass(frozen=True)
+@checked("recipe")
 class Recipe:
     """What one image is drawn from: its cloud style, ground and selected effects.
 
@@ -187,6 +189,7 @@ class Recipe:
     effects: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        # the types are checked by @checked; which names are styles of which kind is this rule
         for name, kind in [(self.cloud, "cloud"), (self.ground, "ground")] + [
             (e, "effect") for e in self.effects
         ]:
