@@ -6,6 +6,14 @@ sqlite3's statements) and stay from the n-th write on, as a full or read-only di
 command then runs in-process with an earlier output in place (where the command replaces one)
 and must end with exit code 1, exactly one ``error: cannot write <path>: <words>`` line on
 stderr, the earlier output byte for byte as it was, and no staging folder or temp file left.
+
+The cases of issue 25 as regression tests: a folder without write permission (injected EACCES
+here; the real one in tests/core/test_core_write_faults.py), a read-only filesystem and a full
+disk (every errno at ``run``; ``test_run``: a full disk keeps the earlier run and says so), a
+file where a folder should be (real, in the core tests), ``report`` on a read-only bind mount
+(EBUSY from the swap, ``test_report``), ``import-bag`` on a read-only filesystem,
+``export-bag`` onto a full disk (sqlite's "database or disk is full") and ``campaign`` on a
+read-only filesystem.
 """
 
 from __future__ import annotations
@@ -344,9 +352,12 @@ def bag(clip, tmp_path_factory) -> Path:
 
 
 def test_import_bag(bag, tmp_path, monkeypatch, capsys) -> None:
+    """On a read-only filesystem, and on one that fills up; the bag read stays as it was."""
     out = tmp_path / "back"
-    sweep(monkeypatch, capsys, ["data", "import-bag", str(bag), "--out", str(out)], out,
-          earlier=bag)
+    argv = ["data", "import-bag", str(bag), "--out", str(out)]
+    line, _ = check_fault(monkeypatch, capsys, argv, out, errno.EROFS, 1, earlier=bag)
+    assert line == f"error: cannot write {out}: read-only filesystem"
+    sweep(monkeypatch, capsys, argv, out, earlier=bag)
 
 
 @pytest.mark.parametrize("err", [errno.ENOSPC, errno.EROFS], ids=["ENOSPC", "EROFS"])
