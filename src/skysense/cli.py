@@ -9,7 +9,9 @@ too, worded by ``core.files.fault_words``.
 
 from __future__ import annotations
 
+import errno
 import importlib
+import os
 import sqlite3
 import sys
 
@@ -116,8 +118,11 @@ def os_error_line(exc: BaseException) -> str | None:
     name = getattr(exc, "filename", None)
     if isinstance(exc, sqlite3.OperationalError):
         return f"cannot write a database: {words}"
-    shown = f"{shown_path(name)}: " if isinstance(name, str) else ""
-    return f"cannot write {shown}{words}" if exc.errno in WRITE_ONLY else f"{shown}{words}"
+    if not isinstance(name, str):
+        return f"cannot write: {words}" if exc.errno in WRITE_ONLY else words
+    # a path that is not there was being made (a read of a missing file is ENOENT)
+    made = exc.errno in WRITE_ONLY or (exc.errno != errno.ENOENT and not os.path.lexists(name))
+    return f"cannot write {shown_path(name)}: {words}" if made else f"{shown_path(name)}: {words}"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -129,9 +129,13 @@ def test_a_failed_copy_keeps_its_errno(tmp_path, monkeypatch) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
-def test_the_cli_words_a_stray_oserror_and_keeps_bugs_loud(monkeypatch, capsys) -> None:
-    """An OSError no core.files writer wrapped (a command's own mkdir) is still one line;
-    one without an errno is a bug and keeps its traceback, as does --debug."""
+def test_the_cli_words_a_stray_oserror_and_keeps_bugs_loud(tmp_path, monkeypatch,
+                                                           capsys) -> None:
+    """An OSError no core.files writer wrapped (a command's own mkdir) is still one line,
+    "cannot write" where the path was being made (it is not there); one without an errno is
+    a bug and keeps its traceback, as does --debug."""
+    there = tmp_path / "there.png"
+    there.write_bytes(b"")
     def raising(exc):
         def get_command(self, ctx, name):
             import click
@@ -144,7 +148,8 @@ def test_the_cli_words_a_stray_oserror_and_keeps_bugs_loud(monkeypatch, capsys) 
 
     cases = [(_oserror(errno.ENOSPC, "out/.a.0a1b2c3d4e5f.tmp"),
               "error: cannot write out/a: no space left on the device"),
-             (_oserror(errno.EACCES, "out/a"), "error: out/a: permission denied"),
+             (_oserror(errno.EACCES, "out/a"), "error: cannot write out/a: permission denied"),
+             (_oserror(errno.EACCES, str(there)), f"error: {there}: permission denied"),
              (sqlite3.OperationalError("database or disk is full"),
               "error: cannot write a database: no space left on the device")]
     for exc, line in cases:
