@@ -391,5 +391,5 @@ def _size_of(fh) -> tuple[int, int] | None:
             h = _jpeg_header(fh, Path("jpeg"))
             return h.width, h.height
     except (DataError, struct.error):
-        return None
+        pass  # what the short parsers do not follow (e.g. JPEG fill bytes), Pillow may
     return _pillow_size(fh)
