@@ -115,6 +115,10 @@ def test_sizes_from_headers_of_every_format(tmp_path: Path, big_png: bytes) -> N
     (tmp_path / "big.png").write_bytes(big_png)
     assert image_size_from_header(tmp_path / "big.png") == (30000, 30000)
     assert image_size_from_header(b"not an image at all") is None
+    ok, jpg = cv2.imencode(".jpg", img)
+    filled = jpg.tobytes()[:2] + b"\xff\xff" + jpg.tobytes()[2:]  # fill bytes before a marker
+    assert cv2.imdecode(np.frombuffer(filled, np.uint8), 1).shape == (20, 30, 3)
+    assert image_size_from_header(filled) == (30, 20)
     # past Pillow's own decompression-bomb limit (179 MP), which would refuse without a size
     from PIL import Image
 
