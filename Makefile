@@ -6,8 +6,9 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.skysense-installed
 DEMO_OUT ?= demo-out
+SITE   ?= site
 
-.PHONY: setup test test-all test-runtime lint demo bench clean
+.PHONY: setup test test-all test-runtime lint demo bench docs clean
 
 setup: $(STAMP)
 
@@ -15,13 +16,19 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet "torch==2.14.1" "torchvision==0.29.1"
-	$(PY) -m pip install --quiet -e ".[train,dev]"
+	$(PY) -m pip install --quiet -e ".[train,dev,docs]"
 	touch $(STAMP)
 
-# The runtime-only job first, so pytest's summary stays the closing line CI reads.
-test: setup
+# The runtime-only job and the docs first, so pytest's summary stays the closing line CI reads.
+# tests/docs/ checks the site that `docs` built (SKYSENSE_SITE_DIR), without building it again.
+test: setup docs
 	PYTHON=$(PYTHON) bash .ci/runtime_only.sh
-	NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile
+	SKYSENSE_SITE_DIR=$(SITE) NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile
+
+# The documentation site, offline and strict (mkdocs.yml): a broken link, a missing page or a
+# docstring the API generator cannot parse fails it. Open $(SITE)/index.html.
+docs: setup
+	NO_MKDOCS_2_WARNING=1 NO_ALBUMENTATIONS_UPDATE=1 $(VENV)/bin/mkdocs build --strict --quiet --site-dir $(SITE)
 
 # The runtime alone in a venv of its own, torch unimportable: data check, segment, run.
 test-runtime: setup
@@ -41,4 +48,4 @@ bench: setup
 	NO_ALBUMENTATIONS_UPDATE=1 $(PY) benchmarks/run_all.py
 
 clean:
-	rm -rf $(DEMO_OUT) .pytest_cache
+	rm -rf $(DEMO_OUT) $(SITE) .pytest_cache

@@ -1,9 +1,17 @@
-"""Every command in README.md runs: its ``sh`` blocks in order, then its ``python`` blocks.
+"""Every command in README.md and the user guide runs: the ``sh`` blocks in order, then the
+``python`` blocks.
 
-The README's data are stand-ins made here: a tiny MLAD-C as downloaded (``augmented_mladc``
-with ``mladc.yaml``, and ``full_hd_mladc`` image/mask folders), an MLSD-C pair folder and a few
-photos. Sizes are shrunk so the whole chain takes seconds: ``SHRINK`` lists every rewrite, and
-nothing else of a command changes, so a renamed option or a wrong argument fails here.
+The pages are read in ``PAGES`` order, each building on the ones before (the guide's
+training page trains on the dataset its sim page rendered). A command line that appears
+verbatim on an earlier page runs once: the README's tour repeats guide commands. Blocks
+fenced ``bash`` or ``py`` are examples on data the guide does not make (a campaign's own
+flights) and do not run.
+
+The data are stand-ins made here: a tiny MLAD-C as downloaded (``augmented_mladc`` with
+``mladc.yaml``, and ``full_hd_mladc`` image/mask folders), an MLSD-C pair folder, a SWIMSEG
+and a few photos. Sizes are shrunk so the whole chain takes seconds: ``SHRINK`` lists every
+rewrite, and nothing else of a command changes, so a renamed option or a wrong argument fails
+here.
 """
 
 from __future__ import annotations
@@ -24,7 +32,13 @@ pytest.importorskip("torch")
 from skysense.cli import main
 from skysense.core.paths import REPO_CONFIGS
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+#: the pages whose commands run, in order; README last (its tour repeats guide commands)
+PAGES = [ROOT / "docs" / name for name in (
+    "datasets.md", "sim.md", "training.md", "export.md", "runtime.md", "bags.md",
+    "campaigns.md", "run-folder.md",
+)] + [README]
 
 #: (pattern, replacement) applied to each command line: smaller data, fewer frames, shorter runs
 SHRINK = [
@@ -37,14 +51,27 @@ SHRINK = [
 ]
 
 
+def page_blocks(page: Path, lang: str) -> list[str]:
+    """The fenced blocks of one page in the given language, in order."""
+    return re.findall(rf"^```{lang}\n(.*?)^```", page.read_text(encoding="utf-8"), re.M | re.S)
+
+
 def readme_blocks(lang: str) -> list[str]:
     """The fenced blocks of README.md in the given language, in order."""
-    return re.findall(rf"^```{lang}\n(.*?)^```", README.read_text(encoding="utf-8"), re.M | re.S)
+    return page_blocks(README, lang)
+
+
+def commands(pages: list[Path]) -> list[str]:
+    """The ``skysense`` and ``torchrun`` lines of the pages' sh blocks, each once, in order."""
+    lines = [ln.strip() for page in pages for block in page_blocks(page, "sh")
+             for ln in block.splitlines()]
+    found = [ln.split("  #")[0].strip() for ln in lines
+             if ln.startswith(("skysense ", "torchrun "))]
+    return list(dict.fromkeys(found))
 
 
 def readme_commands() -> list[str]:
-    lines = [ln.strip() for block in readme_blocks("sh") for ln in block.splitlines()]
-    return [ln.split("  #")[0].strip() for ln in lines if ln.startswith(("skysense ", "torchrun "))]
+    return commands([README])
 
 
 def _stand_ins(root: Path) -> None:
@@ -82,22 +109,30 @@ def _shrink(line: str) -> list[str]:
     return args
 
 
-def test_readme_has_the_quickstart() -> None:
-    commands = {" ".join(c.split()[:3]) for c in readme_commands()}
+def test_readme_has_the_tour() -> None:
+    """The five-minute tour: render, train, export, run, report, and the demo."""
+    tour = readme_commands()
     for job in (
-        "skysense data check",
+        "skysense sim dataset",
         "skysense train --config",
         "skysense export --weights",
         "skysense run --clip",
-        "skysense demo",
+        "skysense report",
     ):
-        assert any(c.startswith(job) for c in commands), job
+        assert any(c.startswith(job) for c in tour), job
+    assert "make demo" in README.read_text(encoding="utf-8")
+
+
+def test_readme_tour_is_in_the_guide() -> None:
+    """Each tour command is also on a guide page, so the guide explains what the tour runs."""
+    guide = set(commands(PAGES[:-1]))
+    assert [c for c in readme_commands() if c not in guide] == []
 
 
 def test_readme_commands_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     _stand_ins(tmp_path)
     monkeypatch.chdir(tmp_path)
-    for line in readme_commands():
+    for line in commands(PAGES):
         if line.startswith("skysense demo"):
             continue  # tests/test_demo.py runs the demo
         args = _shrink(line)
@@ -105,8 +140,9 @@ def test_readme_commands_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
             torchrun = Path(sys.executable).with_name("torchrun")
             done = subprocess.run([str(torchrun), *args], capture_output=True, text=True,
                                   timeout=600)
-            assert done.returncode == 0, f"README command failed: {line}\n{done.stderr[-2000:]}"
+            assert done.returncode == 0, f"command failed: {line}\n{done.stderr[-2000:]}"
             continue
-        assert main(args) == 0, f"README command failed: {line}\n(run as: skysense {args})"
-    for block in readme_blocks("python"):
-        exec(compile(block, str(README), "exec"), {})
+        assert main(args) == 0, f"command failed: {line}\n(run as: skysense {args})"
+    for page in PAGES:
+        for block in page_blocks(page, "python"):
+            exec(compile(block, str(page), "exec"), {})

@@ -1,4 +1,5 @@
-"""The README says which torch build is installed, and how to get the CPU-only wheels.
+"""The README and the guide's install page say which torch build is installed, and how to
+get the CPU-only wheels.
 
 It used to call the installed torch "CPU builds" while pip here installs 2.14.1+cu130 (a
 6.6 GB venv). The check reads the installed version from its metadata (torch is not imported).
@@ -13,7 +14,9 @@ from pathlib import Path
 
 import pytest
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = {name: (ROOT / name).read_text(encoding="utf-8") for name in ("README.md",
+                                                                      "docs/install.md")}
 
 
 def _installed_torch_version() -> str:
@@ -27,14 +30,17 @@ def _installed_torch_version() -> str:
     return found.group(1) if found else md.version("torch")
 
 
-def test_readme_names_the_installed_torch_build() -> None:
+@pytest.mark.parametrize("name", sorted(PAGES))
+def test_readme_names_the_installed_torch_build(name: str) -> None:
+    text = PAGES[name]
     version = _installed_torch_version()
     base, _, local = version.partition("+")
-    assert base in README
+    assert base in text
     if local.startswith("cu"):
-        assert f"+{local}" in README, f"README does not say torch is the {local} build"
-        assert not re.search(r"torch[^\n]*\n?[^\n]*\bCPU builds\b", README)
+        assert f"+{local}" in text, f"{name} does not say torch is the {local} build"
+        assert not re.search(r"torch[^\n]*\n?[^\n]*\bCPU builds\b", text)
 
 
-def test_readme_says_how_to_install_the_cpu_wheels() -> None:
-    assert "--index-url https://download.pytorch.org/whl/cpu" in README
+@pytest.mark.parametrize("name", sorted(PAGES))
+def test_readme_says_how_to_install_the_cpu_wheels(name: str) -> None:
+    assert "--index-url https://download.pytorch.org/whl/cpu" in PAGES[name]
