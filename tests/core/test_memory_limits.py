@@ -376,3 +376,20 @@ def test_each_case_one_line_exit_1_and_small_peak_rss(tmp_path: Path, big_png, t
         assert len(said) == 1 and said[0].startswith(lines[r["case"]]), (r["case"], said)
         assert "Traceback" not in r["err"]
         assert r["rss_mb"] < RSS_LIMIT_MB, r["case"]
+
+
+def test_grid_budget_where_configs_are_loaded(tmp_path: Path) -> None:
+    """A campaign refuses the config before any run; a Pipeline built in code refuses too."""
+    from skysense.campaign.expand import _load
+    from skysense.geometry import Camera
+    from skysense.inference.config import load_pipeline_config
+    from skysense.inference.pipeline import Pipeline
+
+    text = (Path(__file__).resolve().parents[2] / "configs" / "pipeline" / "default.yaml")
+    cfg = tmp_path / "fine.yaml"
+    cfg.write_text(text.read_text().replace("cell_m: 300.0", "cell_m: 0.01"))
+    with pytest.raises(ConfigError, match=rf"^camp\.yaml: configs\[0\]: {re.escape(str(cfg))}: "
+                       r"grid\.cell_m 0\.01: .* needs 1\.36 PiB"):
+        _load(str(cfg), {}, "configs[0]", "camp.yaml", {})
+    with pytest.raises(ConfigError, match=r"^grid\.cell_m 0\.01: the 2D grid's ±20 km window"):
+        Pipeline(load_pipeline_config(cfg), None, Camera.from_fov(64, 48, 60.0, 45.0))
