@@ -11,6 +11,7 @@ hooks:
   - docs/_hooks/pages.py    # tutorial.md from docs/tutorial.py, measured/results.md from benchmarks/
 exclude_docs: |
   _hooks/
+  _figures/
   assets/iframe-worker/README.md
 extra:
   # the offline plugin would load this file:// search shim from unpkg.com: the copy here instead
