@@ -19,7 +19,7 @@ from typing import Annotated, Any
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from skysense.core.checks import field_hints, field_label
@@ -39,7 +39,9 @@ _scalars = (
     st.none()
     | st.booleans()
     | st.integers()
-    | st.sampled_from([0, -1, 1, 2**31, 2**63, -(2**63) - 1, 10**400])
+    | st.sampled_from([0, -1, 1, 2**31, 2**63, -(2**63) - 1])
+    # beyond float range, and beyond the 4300 digits Python will print
+    | st.sampled_from([400, 5000]).map(lambda digits: 10**digits)
     | st.floats(allow_nan=True, allow_infinity=True)
     | st.sampled_from([0.0, -0.0, 1e-300, 1e300, float("nan"), float("inf"), float("-inf")])
     | st.text(max_size=12)
@@ -154,7 +156,11 @@ def test_any_yaml_document_is_a_pipeline_or_one_line(tmp_path_factory, doc: Any)
     from skysense.inference.config import PipelineConfig
 
     p = Path(tmp_path_factory.mktemp("doc")) / "p.yaml"
-    p.write_text(yaml.safe_dump(doc))
+    try:
+        text = yaml.safe_dump(doc)
+    except ValueError:  # an int PyYAML cannot print (test_declared_checks writes one by hand)
+        assume(False)
+    p.write_text(text)
     try:
         load_config(p, PipelineConfig)
     except SkysenseError as exc:

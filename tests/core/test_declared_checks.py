@@ -130,6 +130,22 @@ def test_a_scenario_with_a_nan_heading_names_the_key(tmp_path: Path) -> None:
         load_scenario("paper-approach", seed=-1)  # numpy refuses negative seeds
 
 
+def test_values_yaml_itself_cannot_build_are_one_line(tmp_path: Path) -> None:
+    """Python refuses to read ints of over 4300 digits; YAML refuses a 13th month."""
+    p = _yaml(tmp_path, "grid: {cell_m: " + "9" * 5000 + "}\n")
+    with pytest.raises(ConfigError) as err:
+        load_pipeline_config(p)
+    assert str(err.value) == (
+        f"{p}: invalid YAML value (Exceeds the limit (4300 digits) for integer string conversion)"
+    )
+    p = _yaml(tmp_path, "grid: {cell_m: 2026-13-45}\n")
+    with pytest.raises(ConfigError, match=r"invalid YAML value \(month must be in 1\.\.12\)$"):
+        load_pipeline_config(p)
+    # from Python such an int is refused by its range, and shown by its size
+    with pytest.raises(ConfigError, match=r"\[1, 1000000\], got an integer of 16610 bits$"):
+        GridConfig(full_evidence_points=10**5000)
+
+
 def test_unknown_keys_still_get_did_you_mean(tmp_path: Path) -> None:
     p = _yaml(tmp_path, "grid: {cel_m: 300}\n")
     with pytest.raises(ConfigError, match=r"unknown key 'grid\.cel_m'; did you mean 'cell_m'"):

@@ -173,7 +173,12 @@ _INT_LIMIT = 2**63
 
 def shown(value: Any) -> str:
     """``repr(value)`` cut to one short line for a message."""
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond Python's 4300 printable digits, or a list holding one
+        if isinstance(value, int):
+            return f"an integer of {value.bit_length()} bits"
+        return f"a {type(value).__name__} too large to show"
     return text if len(text) <= _SHOWN else text[: _SHOWN - 4] + " ..."
 
 

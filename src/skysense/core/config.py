@@ -45,6 +45,9 @@ def read_yaml(path: str | Path) -> Any:
         raise ConfigError(exc.message, p) from None
     except RecursionError:
         raise ConfigError("YAML nested too deeply", p) from None
+    except ValueError as exc:  # a value YAML cannot build: a 5000-digit int, a 13th month
+        reason = str(exc).split(":")[0].split(";")[0]
+        raise ConfigError(f"invalid YAML value ({reason})", p) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""
