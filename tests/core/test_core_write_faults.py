@@ -195,3 +195,26 @@ def test_a_folder_without_write_permission(tmp_path, capsys) -> None:
         assert list(locked.iterdir()) == []
     finally:
         locked.chmod(0o700)
+
+
+def test_an_old_folder_that_cannot_go_back_is_left_for_recovery(tmp_path, monkeypatch) -> None:
+    """Both the move-in and the move-back refused: the old run stays parked in the staging
+    folder (which recover_folder puts back on the next use), never removed with it."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "metrics.json").write_text("old")
+    monkeypatch.setattr(files, "_exchange", lambda a, b: False)
+    real = os.replace
+
+    def only_parking(src, dst):
+        if Path(dst).name != "old":
+            raise _oserror(errno.EIO, str(dst))
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", only_parking)
+    with pytest.raises(WriteError) as info, staged_folder(out, "metrics.json", "run") as d:
+        (d / "metrics.json").write_text("new")
+    parked = [p / "old" for p in tmp_path.iterdir() if ".staging-" in p.name]
+    assert [(p / "metrics.json").read_text() for p in parked] == ["old"] and not out.exists()
+    assert str(info.value) == (f"cannot write {out}: input/output error (a failing disk?); "
+                               f"the earlier run at {parked[0]} was kept")

@@ -48,6 +48,9 @@ def open_atomic(path: str | Path, mode: str = "wb", **kwargs: Any) -> Iterator[I
 
     On an exception the sibling is removed and ``path`` is untouched. ``mode`` is ``"wb"``
     or ``"w"`` (text, UTF-8 unless ``encoding`` is given).
+
+    Raises:
+        WriteError: the system refused the write (naming ``path``; see :func:`writing`).
     """
     path = Path(path)
     tmp = aside_path(path, path.suffix or ".tmp")
@@ -217,6 +220,8 @@ def staged_folder(
 
     Raises:
         DataError: ``out`` is a file or another kind of folder.
+        WriteError: the system refused a write, in the block too (naming ``out`` or the file
+            of it that failed, and saying that an earlier output at ``out`` was kept).
     """
     out = Path(out)
     with writing(out, out.parent):  # a stale staging beside ``out`` is removed first
@@ -235,9 +240,13 @@ def staged_folder(
                 staged.mkdir()
             yield staged
             swap_in(staged, out)
-        except BaseException:
-            shutil.rmtree(wrapper, ignore_errors=True)
-            raise
+        except BaseException as exc:
+            parked = wrapper / "old"
+            if not (parked.is_dir() and not out.exists()):
+                shutil.rmtree(wrapper, ignore_errors=True)
+                raise
+            # the old folder could not go back: say where it is (recover_folder moves it back)
+            raise WriteError(out, fault_words(exc) or str(exc), parked, what) from exc
 
 
 def _copy_tree(src: Path, dst: Path) -> None:
