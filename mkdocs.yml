@@ -8,7 +8,7 @@ site_dir: site
 strict: true
 use_directory_urls: false   # pages work when opened from file:// as well
 hooks:
-  - docs/_hooks/pages.py    # tutorial.md from docs/tutorial.py, measured/results.md from benchmarks/
+  - docs/_hooks/pages.py    # tutorial.md, cli.md (each --help) and measured/results.md, generated
 exclude_docs: |
   _hooks/
   _figures/
@@ -62,7 +62,6 @@ markdown_extensions:
   - pymdownx.highlight:
       anchor_linenums: false
   - pymdownx.details
-  - mkdocs-click
 
 validation:
   nav:

@@ -4,6 +4,8 @@
   executes): its markdown cells become text and its code cells ``python`` blocks.
 - ``measured/results.md`` from ``benchmarks/RESULTS.md`` (written by ``make bench``; other
   people link to it there, so it stays there).
+- ``cli.md``, the command reference: each command's own ``--help`` text, as click prints it
+  (so the page and ``skysense COMMAND --help`` cannot say different things).
 """
 
 from __future__ import annotations
@@ -27,10 +29,48 @@ def tutorial_markdown(script: Path) -> str:
     )
 
 
+#: the width click wraps help text at, on the page (a terminal's width varies)
+HELP_WIDTH = 80
+
+
+def help_texts() -> list[tuple[str, str]]:
+    """(command path, its ``--help`` text) for ``skysense`` and every sub-command, depth first
+    in click's order (the LazyGroup imports each command module, as ``--help`` does)."""
+    import click
+
+    from skysense.cli import cli
+
+    out: list[tuple[str, str]] = []
+
+    def walk(cmd: click.Command, ctx: click.Context) -> None:
+        out.append((ctx.command_path, cmd.get_help(ctx)))
+        if isinstance(cmd, click.Group):
+            for name in cmd.list_commands(ctx):
+                sub = cmd.get_command(ctx, name)
+                walk(sub, click.Context(sub, info_name=name, parent=ctx,
+                                        terminal_width=HELP_WIDTH, max_content_width=HELP_WIDTH))
+
+    walk(cli, click.Context(cli, info_name="skysense", terminal_width=HELP_WIDTH,
+                            max_content_width=HELP_WIDTH))
+    return out
+
+
+def cli_markdown() -> str:
+    lines = ["# Command reference", "",
+             "Each command's own `--help`, as `skysense COMMAND --help` prints it (this page is",
+             "made from the commands when the site is built). Bad input exits 1 with one line,",
+             "a usage error exits 2 ([Limits and errors](limits.md)).", ""]
+    for path, text in help_texts():
+        depth = min(path.count(" ") + 2, 4)
+        lines += [f"{'#' * depth} {path}", "", "```text", text.rstrip(), "```", ""]
+    return "\n".join(lines)
+
+
 def on_files(files: Files, config) -> Files:
     docs = Path(config["docs_dir"])
     files.append(File.generated(config, "tutorial.md",
                                 content=tutorial_markdown(docs / "tutorial.py")))
     results = (ROOT / "benchmarks" / "RESULTS.md").read_text(encoding="utf-8")
     files.append(File.generated(config, "measured/results.md", content=results))
+    files.append(File.generated(config, "cli.md", content=cli_markdown()))
     return files

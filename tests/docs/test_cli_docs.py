@@ -1,7 +1,7 @@
 """The guide and the commands' --help say the same things.
 
-The command reference (docs/cli.md) is generated from the click commands (one source;
-tests/docs/test_site.py checks the rendering). Here: every option the guide's prose and
+The command reference (cli.md) is each command's own --help, generated when the site is built
+(one source; tests/docs/test_site.py checks the page). Here: every option the guide's prose and
 examples name exists, on the skysense command the text names or, for a benchmark script's,
 in that script; and every command the guide's commands run exists. An option renamed in code
 fails here until the page says the new name.

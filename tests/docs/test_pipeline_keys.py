@@ -10,9 +10,11 @@ from pathlib import Path
 
 import pytest
 
+from skysense.core.paths import known_configs
 from skysense.inference.config import load_pipeline_config
 
 PAGE = Path(__file__).resolve().parents[2] / "docs" / "runtime.md"
+#: the page's value columns, one per shipped configs/pipeline/*.yaml
 CONFIGS = ("paper", "default", "flight")
 
 
@@ -49,6 +51,13 @@ def _table_rows() -> dict[str, list[str]]:
             assert m.group(1) not in rows, f"{m.group(1)} twice in {PAGE.name}"
             rows[m.group(1)] = [m.group(i).strip() for i in (2, 3, 4)]
     return rows
+
+
+def test_the_columns_are_the_shipped_configs() -> None:
+    """A config added to or removed from configs/pipeline/ needs its column here and on the page."""
+    assert sorted(known_configs("pipeline")) == sorted(CONFIGS)
+    header = "| key | " + " | ".join(CONFIGS) + " | what it does |"
+    assert PAGE.read_text(encoding="utf-8").count(header) >= 10  # one table per section
 
 
 def test_every_key_once_and_no_other() -> None:

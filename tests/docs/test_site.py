@@ -1,5 +1,5 @@
 """The documentation site: built offline and strict, every link resolves, every public object
-of the API packages is in the reference with its docstring, and each command's help is in the
+of the API packages is in the reference with its docstring, and each command's --help is the
 command reference.
 
 `make test` builds the site first (`make docs`) and hands its folder over as
@@ -214,41 +214,20 @@ def test_api_reference_has_every_public_object_with_its_docstring(site: Path) ->
     assert [p for p in undocumented if not p.endswith(".forward")] == [], undocumented
 
 
-def _click_commands() -> list[tuple[str, object]]:
-    import click
-
-    from skysense.cli import cli
-
-    out = []
-
-    def walk(cmd: click.Command, path: str, ctx: click.Context) -> None:
-        out.append((path, cmd))
-        if isinstance(cmd, click.Group):
-            for name in cmd.list_commands(ctx):
-                sub = cmd.get_command(ctx, name)
-                walk(sub, f"{path} {name}", click.Context(sub, info_name=name, parent=ctx))
-
-    walk(cli, "skysense", click.Context(cli, info_name="skysense"))
-    return out
-
-
 def test_command_reference_is_each_commands_own_help(site: Path) -> None:
-    """cli.html is generated from the click commands: every command, its help's first line and
-    each of its options are there, so the page and `--help` cannot say different things."""
+    """cli.html is generated from the click commands: every command's whole ``--help`` text is
+    on the page as click prints it, so the page and ``--help`` cannot say different things."""
+    sys.path.insert(0, str(ROOT / "docs" / "_hooks"))
+    try:
+        from pages import help_texts
+    finally:
+        sys.path.remove(str(ROOT / "docs" / "_hooks"))
     page = _parse(site / "cli.html")
-    text = _words(html.unescape("".join(page.text)))
-    commands = _click_commands()
-    assert len(commands) > 15
-    missing = []
-    for path, cmd in commands:
-        summary = _words((cmd.help or "").strip().split("\n\n")[0])
-        if summary and summary not in text:
-            missing.append(f"{path}: {summary[:60]}")
-        for param in cmd.params:
-            for opt in getattr(param, "opts", []):
-                if opt.startswith("--") and opt not in text:
-                    missing.append(f"{path} {opt}")
-    assert missing == []
+    text = html.unescape("".join(page.text))
+    helps = help_texts()
+    assert len(helps) > 15 and any(p == "skysense data split" for p, _ in helps)
+    assert [p for p, h in helps if h.strip() not in text] == []
+    assert any("--group-by" in h for p, h in helps if p == "skysense data split")
 
 
 def test_tutorial_page_is_the_script(site: Path) -> None:
