@@ -6,6 +6,9 @@
   people link to it there, so it stays there).
 - ``cli.md``, the command reference: each command's own ``--help`` text, as click prints it
   (so the page and ``skysense COMMAND --help`` cannot say different things).
+- ``api/PACKAGE.md``, one page per package of ``API_PACKAGES``: its docstring, then every
+  public module found in its folder (a new module cannot be left out of the reference), each
+  rendered once by mkdocstrings where it is defined.
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ import jupytext
 from mkdocs.structure.files import File, Files
 
 ROOT = Path(__file__).resolve().parents[2]
+#: the packages with a page in the API reference (issue 26's list)
+API_PACKAGES = ("inference", "geometry", "metrics", "datasets", "training", "sim", "formats")
 
 
 def tutorial_markdown(script: Path) -> str:
@@ -66,6 +71,19 @@ def cli_markdown() -> str:
     return "\n".join(lines)
 
 
+def api_markdown(package: str) -> str:
+    """The reference page of ``skysense.PACKAGE``: the package's docstring and each public
+    module's members (``filters`` in mkdocs.yml drops the private ones)."""
+    folder = ROOT / "src" / "skysense" / package
+    modules = sorted(p.stem for p in folder.glob("*.py") if not p.stem.startswith("_"))
+    lines = [f"# skysense.{package}", "", f"::: skysense.{package}",
+             "    options:", "      members: false", "      show_submodules: false", ""]
+    for name in modules:
+        lines += [f"## skysense.{package}.{name}", "", f"::: skysense.{package}.{name}",
+                  "    options:", "      heading_level: 3", "      show_submodules: false", ""]
+    return "\n".join(lines)
+
+
 def on_files(files: Files, config) -> Files:
     docs = Path(config["docs_dir"])
     files.append(File.generated(config, "tutorial.md",
@@ -73,4 +91,6 @@ def on_files(files: Files, config) -> Files:
     results = (ROOT / "benchmarks" / "RESULTS.md").read_text(encoding="utf-8")
     files.append(File.generated(config, "measured/results.md", content=results))
     files.append(File.generated(config, "cli.md", content=cli_markdown()))
+    for package in API_PACKAGES:
+        files.append(File.generated(config, f"api/{package}.md", content=api_markdown(package)))
     return files
