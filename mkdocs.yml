@@ -8,7 +8,7 @@ site_dir: site
 strict: true
 use_directory_urls: false   # pages work when opened from file:// as well
 hooks:
-  - docs/_hooks/pages.py    # tutorial.md, cli.md (each --help) and measured/results.md, generated
+  - docs/_hooks/pages.py    # generates tutorial.md, cli.md (each --help), api/*.md, measured/results.md
 exclude_docs: |
   _hooks/
   _figures/
