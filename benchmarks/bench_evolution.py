@@ -21,7 +21,7 @@ Clips are reused from ``OUT/clips``; each 70 kt clip at 2.5 fps is about 1,050 f
 Examples:
     python benchmarks/bench_evolution.py --out bench-out/evo
     python benchmarks/bench_evolution.py --levels 0,0.3 --speed-kt 250 --out bench-out/evo250
-    python benchmarks/bench_evolution.py --configs flight,my-flight.yaml --out bench-out/evo
+    python benchmarks/bench_evolution.py --configs default,my-flight.yaml --out bench-out/evo
     python benchmarks/bench_evolution.py --out bench-out/evo \
         --variant "flight-drift:triangulation.surface_drift_ms=1.0"
     python benchmarks/bench_evolution.py --levels 0.3 --weave 10,60 --out bench-out/evo-weave
@@ -65,7 +65,7 @@ def render(
 
 
 def variant_config(out: Path, spec: str) -> str:
-    """Write a variant of flight.yaml to ``OUT/configs/NAME.yaml`` and return its path.
+    """Write a variant of default.yaml to ``OUT/configs/NAME.yaml`` and return its path.
 
     ``spec`` is ``NAME:key=value;key=value`` with dotted keys and YAML values, e.g.
     ``flight-drift:triangulation.surface_drift_ms=1.0;triangulation.max_drift_range_error=0.1``;
@@ -77,7 +77,7 @@ def variant_config(out: Path, spec: str) -> str:
     overrides = {k.strip(): yaml.safe_load(v) for k, _, v in
                  (item.partition("=") for item in sets.split(";"))}
     try:
-        cfg = to_plain(load_pipeline_config("flight", {**overrides, "name": name}))
+        cfg = to_plain(load_pipeline_config("default", {**overrides, "name": name}))
     except ConfigError as exc:
         raise SystemExit(f"--variant {spec!r}: {exc}") from None
     path = out / "configs" / f"{name}.yaml"
@@ -144,9 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speed-kt", type=float, default=70.0)
     ap.add_argument("--fps", type=float, default=2.5)
     ap.add_argument("--baselines", default="200,50", help="metres")
-    ap.add_argument("--configs", default="flight", help="pipeline names or YAML paths")
+    ap.add_argument("--configs", default="default", help="pipeline names or YAML paths")
     ap.add_argument("--variant", action="append", default=[], metavar="NAME:K=V;K=V",
-                    help="also run flight.yaml with these settings (repeatable)")
+                    help="also run default.yaml with these settings (repeatable)")
     ap.add_argument("--weave", default=None, metavar="DEG,S",
                     help="fly a weave: heading amplitude (deg) and period (s); default straight")
     ap.add_argument("--workers", type=int, default=2)

@@ -67,8 +67,8 @@ IMPROVEMENTS = {
 #: improvements that act only on a segmenter's masks: with --model their ablation runs with
 #: the model too (with the clip's true masks they must merely cost nothing).
 MODEL_ABLATIONS = {"mask_hold", "mask_dilate"}
-#: the flight-condition parts of issue 12, flipped one at a time in flight.yaml on the
-#: flight-like clips (--flight): name -> (setting, on, off)
+#: the flight-condition parts of issue 12, flipped one at a time in default.yaml (the flight
+#: preset until issue 24 made it the default) on the flight-like clips: name -> (setting, on, off)
 FLIGHT_PARTS = {
     "wind_estimate": ("wind.estimate.enabled", True, False),
     "adjustment": ("adjustment.enabled", True, False),
@@ -80,15 +80,15 @@ FLIGHT_PARTS = {
 
 
 def flight_ablations() -> list[tuple[str, str, dict]]:
-    """flight.yaml with each flight-condition part flipped (name, label, overrides)."""
-    base = yaml.safe_load((ROOT / "configs" / "pipeline" / "flight.yaml").read_text())
+    """default.yaml with each flight-condition part flipped (name, label, overrides)."""
+    base = yaml.safe_load((ROOT / "configs" / "pipeline" / "default.yaml").read_text())
     out = []
     for name, (dotted, on, off) in FLIGHT_PARTS.items():
         node = base
         for k in dotted.split(".")[:-1]:
             node = node.get(k, {})
         is_on = node.get(dotted.split(".")[-1], off) != off
-        label = f"flight {'−' if is_on else '+'} {name}"
+        label = f"default {'−' if is_on else '+'} {name}"
         out.append((name, label, {dotted: off if is_on else on}))
     return out
 
@@ -146,7 +146,8 @@ def _baselines(text: str) -> list[dict]:
 def campaign_groups(clips: list[tuple[Path, float, str]], args: argparse.Namespace) -> list[dict]:
     """The campaign's groups, in the order of the table: per clip, the main runs (config x
     baseline x masks), then the ablations (baseline x improvement x masks). Flight-like clips
-    run ``--flight-configs`` and, with ``--ablate``, flight.yaml with each part flipped."""
+    run ``--flight-configs`` and, with ``--flight-ablate``, default.yaml with each flight part
+    flipped."""
     model = str(Path(args.model).resolve()) if args.model not in (None, "classical") else args.model
     groups = []
     for clip, _speed, kind in clips:
@@ -161,7 +162,7 @@ def campaign_groups(clips: list[tuple[Path, float, str]], args: argparse.Namespa
                 for _name, label, ov in flight_ablations():
                     groups.append({
                         "clips": [str(clip)],
-                        "configs": [{"config": "flight", "label": label, "overrides": ov}],
+                        "configs": [{"config": "default", "label": label, "overrides": ov}],
                         "overrides": [baseline], "models": masks,
                     })
             continue
@@ -237,7 +238,7 @@ def table_row(r: dict) -> str:
     )
 
 
-def check_bars(results: list[dict]) -> list[str]:
+def check_bars(results: list[dict], clean_against: str | None = None) -> list[str]:
     """Issue 6's bars, one line each."""
     lines = []
     for r in results:
@@ -265,20 +266,21 @@ def check_bars(results: list[dict]) -> list[str]:
     if not any(line.startswith("FAIL real time") for line in lines):
         lines.append("PASS real time in every configuration")
     lines += flight_bars(results)
-    lines += clean_bars(results)
+    lines += clean_bars(results, clean_against)
     return lines
 
 
-def clean_bars(results: list[dict]) -> list[str]:
-    """Issue 12: flight.yaml loses nothing on the clips without flight conditions: against
-    default.yaml on the same clip, baseline and masks, inside < 7 km and > 11 km within
-    0.5 % (points) and the first inside cell within 300 m."""
+def clean_bars(results: list[dict], against: str | None) -> list[str]:
+    """Issues 12 and 24: default.yaml loses nothing on the clips without flight conditions:
+    against the config labelled ``against`` (``--clean-against``: the earlier default) on the
+    same clip, baseline and masks, inside < 7 km and > 11 km within 0.5 % (points) and the
+    first inside cell within 300 m."""
     key = lambda r: (r["speed"], r["baseline"], r["masks"], r.get("kind"))  # noqa: E731
     base = {key(r): r["metrics"] for r in results
-            if r["label"] == "default" and r.get("kind") in ("clean", "noisy")}
+            if r["label"] == against and r.get("kind") in ("clean", "noisy")}
     lines = []
     for r in results:
-        if r["label"] != "flight" or key(r) not in base:
+        if r["label"] != "default" or key(r) not in base:
             continue
         m, d = r["metrics"], base[key(r)]
         diffs, ok = [], True
@@ -291,18 +293,18 @@ def clean_bars(results: list[dict]) -> list[str]:
             delta = m["first_inside_m"] - d["first_inside_m"]
             ok &= delta >= -300
             diffs.append(f"first inside {delta:+.0f} m")
-        lines.append(f"{'PASS' if ok else 'FAIL'} flight vs default, {r['kind']} "
+        lines.append(f"{'PASS' if ok else 'FAIL'} default vs {against}, {r['kind']} "
                      f"{r['speed']:.0f} kt {r['baseline']:.0f} m {r['masks']}: " + ", ".join(diffs))
     return lines
 
 
 def flight_bars(results: list[dict]) -> list[str]:
-    """Issue 12's bars on the flight-like clips (flight.yaml, the wind not given): every 1 km
+    """Issue 12's bars on the flight-like clips (default.yaml, the wind not given): every 1 km
     bin from 10 km in >= 95 % inside, first inside beyond 10 km, outliers over 1 km <= 1 %,
     the wind within 1 m/s at 8 km, p95 iteration below half the time between sample frames."""
     lines = []
     for r in results:
-        if r.get("kind") != "flight" or r["label"] != "flight":
+        if r.get("kind") != "flight" or r["label"] != "default":
             continue
         m = r["metrics"]
         worst, first = m.get("inside_share_worst_bin_lt10km"), m.get("first_inside_m")
@@ -318,7 +320,7 @@ def flight_bars(results: list[dict]) -> list[str]:
             (p95 is not None and gap is not None and p95 < gap / 2,
              f"p95 {_f(p95, digits=0)} ms (< {_f(gap and gap / 2, digits=0)})"),
         ]
-        head = f"flight {r['speed']:.0f} kt {r['baseline']:.0f} m {r['masks']}:"
+        head = f"default, flight-like {r['speed']:.0f} kt {r['baseline']:.0f} m {r['masks']}:"
         lines.append(" ".join([head, *(("PASS " if ok else "FAIL ") + t for ok, t in checks)]))
     return lines
 
@@ -356,10 +358,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--flight-only", action="store_true", help="only the flight-like clips")
     ap.add_argument("--flight-ablate", action="store_true",
-                    help="flight.yaml with each flight-condition part flipped, on the flight-like "
-                    "clips only (--ablate does this and default.yaml's ablations)")
-    ap.add_argument("--flight-configs", default="default,flight",
+                    help="default.yaml with each flight-condition part flipped, on the "
+                    "flight-like clips only (--ablate does this and the other improvements')")
+    ap.add_argument("--flight-configs", default="paper,default",
                     help="configs run on the flight-like clips (the wind is never given)")
+    ap.add_argument("--clean-against", default=None, metavar="LABEL",
+                    help="compare default's clean and noisy rows with the config of this label "
+                    "(e.g. a copy of an earlier default.yaml, labelled by its file name)")
     ap.add_argument("--baselines", default="50,200")
     ap.add_argument("--workers", type=int, default=2,
                     help="render processes, and the local cluster's worker processes")
@@ -400,7 +405,7 @@ def main(argv: list[str] | None = None) -> int:
     failed = [f"FAIL run {r['run']}: {r.get('error')}" for r in done.rows if r["status"] != "ok"]
     sep = "|" + "---|" * (HEADER.count("|") - 1)
     text = "\n".join([HEADER, sep, *(table_row(r) for r in results)])
-    bars = failed + check_bars(results)
+    bars = failed + check_bars(results, args.clean_against)
     where = args.scheduler or f"a local cluster of {args.workers} workers"
     note = (
         f"\n\nclips: paper-approach at {fps:g} fps{' (quick)' if args.quick else ''}, "

@@ -24,7 +24,8 @@ from skysense.formats.run import read_grid_npz, read_iterations_csv
 
 #: what depends on the machine's load, not on the inputs
 TIMING = {"iteration_ms_median", "iteration_ms_p95", "realtime_factor", "peak_rss_mb"}
-TIMING_COLUMNS = {"iteration_ms", "segment_ms", "rss_mb"}
+#: (wind_ms and adjust_ms: the milliseconds the wind estimate and the adjustment took)
+TIMING_COLUMNS = {"iteration_ms", "segment_ms", "rss_mb", "wind_ms", "adjust_ms"}
 
 CAMPAIGN = """
 name: four-by-two
@@ -67,7 +68,7 @@ def test_campaign_metrics_equal_skysense_run(campaign_run, four_clips: Path, tmp
         ref = tmp_path / row["run"]
         assert main(["run", "--clip", str(four_clips / clip), "--mask-source", "truth",
                      "--config", config, "--baseline-m", "50", "--out", str(ref),
-                     "--no-report"]) == 0
+                     "--no-report", "--threads", "1"]) == 0  # the campaign's threads: 1
         run_dir = out / "runs" / row["run"]
         mine = json.loads((run_dir / "metrics.json").read_text())
         theirs = json.loads((ref / "metrics.json").read_text())

@@ -78,7 +78,7 @@ def _cases() -> list[tuple[str, type, dict]]:
         return read_yaml(config_path(rel))
 
     return [
-        ("pipeline", PipelineConfig, shipped("pipeline/flight.yaml")),
+        ("pipeline", PipelineConfig, shipped("pipeline/default.yaml")),
         ("train", TrainConfig, shipped("train/ci.yaml")),
         ("model", ModelConfig, shipped("model/n.yaml")),
         ("augment", AugmentConfig, shipped("augment/default.yaml")),
@@ -171,7 +171,7 @@ def test_the_properties_do_see_refusals_and_objects() -> None:
     """Not vacuous: a hand-picked bad and good value at one key go the two ways."""
     from skysense.inference.config import PipelineConfig
 
-    base = read_yaml(config_path("pipeline/flight.yaml"))
+    base = read_yaml(config_path("pipeline/default.yaml"))
     with pytest.raises(ConfigError, match=r"^c\.yaml: grid\.cell_m must be > 0 and finite"):
         parse_config(base, PipelineConfig, source="c.yaml", overrides={"grid.cell_m": 10**400})
     ok = parse_config(base, PipelineConfig, source="c.yaml", overrides={"grid.cell_m": 10**3})

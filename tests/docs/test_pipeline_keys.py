@@ -1,6 +1,6 @@
 """docs/runtime.md's key tables are the pipeline's configuration: every key of PipelineConfig
-is there once, nothing else is, and the paper / default / flight columns are the values of the
-three shipped files (so a changed default or a new switch fails here until the page says it)."""
+is there once, nothing else is, and the paper / default columns are the values of the
+shipped files (so a changed default or a new switch fails here until the page says it)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from skysense.inference.config import load_pipeline_config
 
 PAGE = Path(__file__).resolve().parents[2] / "docs" / "runtime.md"
 #: the page's value columns, one per shipped configs/pipeline/*.yaml
-CONFIGS = ("paper", "default", "flight")
+CONFIGS = ("paper", "default")
 
 
 def _leaves(cfg: object, prefix: str = "") -> dict[str, object]:
@@ -46,10 +46,10 @@ def _cell(value: object) -> str:
 def _table_rows() -> dict[str, list[str]]:
     rows: dict[str, list[str]] = {}
     for line in PAGE.read_text(encoding="utf-8").splitlines():
-        m = re.match(r"\| `([a-z0-9_.]+)` \| ([^|]*) \| ([^|]*) \| ([^|]*) \|", line)
+        m = re.match(r"\| `([a-z0-9_.]+)` \|" + r" ([^|]*) \|" * len(CONFIGS), line)
         if m:
             assert m.group(1) not in rows, f"{m.group(1)} twice in {PAGE.name}"
-            rows[m.group(1)] = [m.group(i).strip() for i in (2, 3, 4)]
+            rows[m.group(1)] = [m.group(i + 2).strip() for i in range(len(CONFIGS))]
     return rows
 
 

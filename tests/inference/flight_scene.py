@@ -5,7 +5,7 @@ projection of a 1 km sphere, so its edge has no corners) carrying dark Gaussian 
 image of one cloud point in a ±200 m slab. The dots are the features: their centres are exact
 projections, so the tracks measure true points and the truth of every triangulated point is
 known. The camera flies north at 128 m/s (250 kt) looking ahead, one frame per 201 m (every
-frame is a sample frame at flight.yaml's 200 m baseline); the clouds are 7.5–9 km ahead and
+frame is a sample frame at default.yaml's 200 m baseline); the clouds are 7.5–9 km ahead and
 drift with the planted wind (cloud and dots move by ``w t``).
 
 Not a test module: the tests load it by path (``_load_flight_scene`` in each), as the tests run
@@ -28,7 +28,7 @@ from skysense.inference.pipeline import Pipeline, Update
 ORIGIN = GeoOrigin(47.95, 11.60, 1500.0)
 CAM = Camera.from_fov(800, 600, 60.0, 45.0)
 SPEED_MS = 128.0
-STEP_M = 201.0  # just over flight.yaml's 200 m baseline: every frame is a sample frame
+STEP_M = 201.0  # just over default.yaml's 200 m baseline: every frame is a sample frame
 DT_S = STEP_M / SPEED_MS
 #: cloud centres (north, east, down) m and radius m: a 3 x 2 layout filling the frame
 CLOUDS = (
@@ -188,7 +188,7 @@ def add_dots(acc: np.ndarray, uv: np.ndarray, amp: np.ndarray, half: int = 4) ->
 
 
 def flight_config(**overrides: object) -> PipelineConfig:
-    return load_pipeline_config("flight", dict(overrides))
+    return load_pipeline_config("default", dict(overrides))
 
 
 def make_pipeline(cfg: PipelineConfig, nav_deg: float = 0.1) -> Pipeline:

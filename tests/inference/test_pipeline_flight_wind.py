@@ -1,7 +1,8 @@
 """The pipeline's flight-condition parts (issue 12) on synthetic scenes: the online wind
 estimate, the estimates' keys and the run's columns, bounded memory and the configuration of
-``configs/pipeline/flight.yaml``. The scene is tests/inference/flight_scene.py's (see there);
-test_pipeline_flight_adjust.py has the sliding-window adjustment.
+``configs/pipeline/default.yaml`` (the flight preset of issue 12). The scene is
+tests/inference/flight_scene.py's (see there); test_pipeline_flight_adjust.py has the
+sliding-window adjustment.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def windy() -> Scene:
 
 
 def test_estimated_cross_track_wind_is_found_and_removed(windy: Scene) -> None:
-    """flight.yaml with the adjustment off: after 14 sample frames (2.8 km, 22 s) the east wind
+    """default.yaml with the adjustment off: after 14 sample frames (2.8 km, 22 s) the east wind
     is within 1 m/s of the planted 5 m/s and the along-track (north, unobservable in straight
     flight) stays at the calm-air prior. Removing it is what makes the depths right: with the
     estimate off the 5 m/s drift reads as parallax and the points sit hundreds of metres off
@@ -87,7 +88,7 @@ def test_given_wind_is_the_prior_and_without_estimate_is_removed_as_given() -> N
 # --- 2. the estimates' keys and the run's columns ------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["default", "flight"])
+@pytest.mark.parametrize("name", ["paper", "default"])
 def test_estimate_keys_always_exist(windy: Scene, name: str) -> None:
     """Sample frames, frames between them and rows without a pose all carry every
     ``ESTIMATE_KEYS`` key; a part that is off leaves its keys NaN."""
@@ -108,7 +109,7 @@ def test_estimate_keys_always_exist(windy: Scene, name: str) -> None:
         assert all(isinstance(v, float) for v in up.estimates.values())
         if kind == "sample":
             ups.append(up)
-    if name == "default":
+    if name == "paper":
         assert all(math.isnan(v) for u in ups for v in u.estimates.values())
         return
     for u in ups:
@@ -128,8 +129,8 @@ def sim_clip(approach_clip) -> Path:
 WIND_COLUMNS = ("wind_n_ms", "wind_e_ms", "wind_d_ms", "wind_sigma_ms", "wind_updates", "wind_ms")
 
 
-@pytest.mark.parametrize("name", ["default", "flight"])
-def test_iterations_csv_has_the_wind_columns_filled_only_with_flight(
+@pytest.mark.parametrize("name", ["paper", "default"])
+def test_iterations_csv_has_the_wind_columns_filled_only_with_the_flight_parts(
     sim_clip: Path, tmp_path: Path, name: str
 ) -> None:
     from skysense.formats import read_clip
@@ -144,9 +145,9 @@ def test_iterations_csv_has_the_wind_columns_filled_only_with_flight(
     assert len(rows) == 6
     cells = [r[c] for r in rows for c in WIND_COLUMNS]
     adjust = [r["adjust_ms"] for r in rows[1:]]  # from the second sample frame on
-    if name == "flight":
+    if name == "default":
         assert all(math.isfinite(v) for v in cells)
-        # flight.yaml adjusts at most every adjustment.min_interval_s: the first possible
+        # default.yaml adjusts at most every adjustment.min_interval_s: the first possible
         # sample frame is adjusted, later ones only once that much time has passed
         gap = cfg.adjustment.min_interval_s
         done = [r["t"] for r in rows[1:] if math.isfinite(r["adjust_ms"])]
@@ -186,11 +187,21 @@ def test_pose_memory_is_bounded_by_the_live_tracks(windy: Scene) -> None:
 # --- 4. configuration ---------------------------------------------------------------------
 
 
-def test_flight_preset_switches_both_parts_on() -> None:
-    cfg = load_pipeline_config("flight")
+def test_the_default_switches_both_flight_parts_on_and_the_paper_neither() -> None:
+    cfg = load_pipeline_config("default")
     assert cfg.wind.estimate.enabled and cfg.adjustment.enabled
-    default = load_pipeline_config("default")
-    assert not default.wind.estimate.enabled and not default.adjustment.enabled
+    paper = load_pipeline_config("paper")
+    assert not paper.wind.estimate.enabled and not paper.adjustment.enabled
+
+
+@pytest.mark.parametrize("name", ["flight", "flight.yaml"])
+def test_the_old_flight_name_is_refused_naming_the_default(name: str) -> None:
+    """issue 24: the flight preset became the default; its old name says so in one line."""
+    with pytest.raises(ConfigError) as err:
+        load_pipeline_config(name)
+    text = str(err.value)
+    assert "'flight' is now 'default'" in text and "--config default" in text
+    assert "\n" not in text
 
 
 @pytest.mark.parametrize(
@@ -205,4 +216,4 @@ def test_flight_preset_switches_both_parts_on() -> None:
 )
 def test_bad_flight_settings_raise_config_error(override: dict, names: str) -> None:
     with pytest.raises(ConfigError, match=names):
-        load_pipeline_config("flight", override)
+        load_pipeline_config("default", override)

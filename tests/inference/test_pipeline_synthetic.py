@@ -118,9 +118,10 @@ def test_run_folder_has_every_file_column_and_key(run_dir: Path) -> None:
     assert inside > 0 and inside > 3 * outside
     assert all(r["iteration_ms"] > 0 for r in rows)
     pngs = sorted(p.name for p in (run_dir / "plots").glob("*.png"))
-    assert len(pngs) == 6
+    # the paper's six figures and, as default.yaml estimates the wind, the wind's
+    assert len(pngs) == 7 and any("wind" in name for name in pngs), pngs
     page = (run_dir / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 6 and "http" not in page
+    assert page.count("data:image/png;base64,") == 7 and "http" not in page
     # the frames where the snapshots were taken: mask, tracks and new points drawn over them
     views = sorted((run_dir / "views").glob("*.jpg"))
     assert views and page.count("data:image/jpeg;base64,") == len(views)
@@ -136,7 +137,7 @@ def test_report_rebuilds_from_the_files(run_dir: Path) -> None:
         p.unlink()
     assert main(["report", str(run_dir)]) == 0
     assert (run_dir / "report.html").stat().st_size > 10000
-    assert len(list((run_dir / "plots").glob("*.png"))) == 6
+    assert len(list((run_dir / "plots").glob("*.png"))) == 7  # six and the wind's
     assert views and sorted(p.name for p in (run_dir / "views").glob("*.jpg")) == views
 
 

@@ -41,20 +41,14 @@ class RunTask:
     input_hash: str
 
 
-_SETUP: dict[str, Any] = {}
 
 
 def setup_process(threads: int) -> None:
     """Once per worker process: OpenCV and BLAS use ``threads`` threads (the processes are
     the parallelism; a 64-core node with 64 workers must not start 64 x 64 threads)."""
-    if _SETUP.get("threads") == threads:
-        return
-    import cv2
-    from threadpoolctl import threadpool_limits
+    from skysense.inference.threads import limit_threads
 
-    cv2.setNumThreads(threads)
-    _SETUP["limits"] = threadpool_limits(limits=threads)
-    _SETUP["threads"] = threads
+    limit_threads(threads)
 
 
 def worker_segmenter(model: str, conf: float | None, threads: int) -> Any:

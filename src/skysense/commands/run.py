@@ -55,7 +55,8 @@ WIND = Vector3(limit=150.0, names="N,E,D")
                    "end; any other folder is refused).")
 @click.option("--max-frames", type=COUNT, default=None, help="Stop after this many frames.")
 @click.option("--threads", type=THREADS, default=None,
-              help="onnxruntime threads (default: all cores).")
+              help="threads for onnxruntime, OpenCV and BLAS (default: all cores); a run "
+              "with N threads computes what a campaign worker with threads: N does.")
 @click.option(
     "--no-report",
     is_flag=True,
@@ -118,6 +119,10 @@ def run(
         overrides["wind.remove"], overrides["wind.ned_ms"] = True, list(wind_ned)
     config = load_pipeline_config(config_path, overrides=overrides)
     check_grid_budget(config.grid, resolve_config_path(config_path))  # names the yaml
+    if threads is not None:  # the same numbers as a campaign worker with these threads
+        from skysense.inference.threads import limit_threads
+
+        limit_threads(threads)
     clip = read_clip(clip_dir)
     segmenter = _segmenter(model, conf, threads) if source == "model" else None
     finish = None

@@ -2,8 +2,9 @@
 
 ``configs/pipeline/paper.yaml`` holds the paper's parameters and behaviour (Dudek & Stütz 2025,
 section 2.3 and table 5); ``configs/pipeline/default.yaml`` turns on the improvements of
-DESIGN.md "The estimation pipeline" that the benchmark found to help. Every improvement has its
-own switch, and the dataclass defaults are the paper's setting, so an empty file is the paper.
+DESIGN.md "The estimation pipeline" that the benchmark found to help and what a real flight
+needs (the wind estimate, the adjustment with INS priors, the range median, the terrain test).
+Every improvement has its own switch, and the dataclass defaults are the paper's setting.
 """
 
 from __future__ import annotations
@@ -222,11 +223,27 @@ class PipelineConfig:
     adjustment: AdjustmentConfig = field(default_factory=AdjustmentConfig)
 
 
+#: shipped config names that are gone -> the name that holds their settings now (issue 24:
+#: the flight preset became the default, so nobody needs two presets).
+RENAMED_CONFIGS = {"flight": "default"}
+
+
 def resolve_config_path(path_or_name: str | Path) -> Path:
-    """A config file path; a bare name such as ``paper`` or ``default`` means a shipped one."""
+    """A config file path; a bare name such as ``paper`` or ``default`` means a shipped one.
+
+    Raises:
+        ConfigError: no such file or shipped name; a name in ``RENAMED_CONFIGS`` names its
+            successor.
+    """
     p = Path(path_or_name)
     if p.is_file():
         return p
+    if p.parent == Path(".") and p.suffix in ("", ".yaml") and p.stem in RENAMED_CONFIGS:
+        new = RENAMED_CONFIGS[p.stem]
+        raise ConfigError(
+            f"pipeline config '{p.stem}' is now '{new}', the default: leave --config out "
+            f"or give --config {new}"
+        )
     if p.suffix in ("", ".yaml") and p.parent == Path("."):
         try:
             return config_path(f"pipeline/{p.stem}.yaml")
