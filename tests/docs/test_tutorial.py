@@ -29,8 +29,10 @@ def test_tutorial_runs_end_to_end(tmp_path: Path) -> None:
     assert (work / "synth" / "dataset.yaml").is_file()
     assert (work / "run" / "best.pt").is_file()
     assert (work / "model.onnx").stat().st_size > 100_000
-    metrics = json.loads((work / "run-250kt" / "metrics.json").read_text(encoding="utf-8"))
-    assert metrics["sample_frames"] >= 1 and metrics["frames"] == 8
-    assert (work / "run-250kt" / "report.html").is_file()
+    for name in ("yours", "shipped", "truth"):  # the same clip flown with each mask source
+        run = work / f"run-250kt-{name}"
+        metrics = json.loads((run / "metrics.json").read_text(encoding="utf-8"))
+        assert metrics["sample_frames"] >= 1 and metrics["frames"] == 8
+        assert (run / "report.html").is_file()
     out = done.stdout
-    assert "2 val images" in out and "pixel IoU" in out and "open " in out
+    assert "2 val images" in out and "shipped: conf" in out and "truth: " in out
