@@ -19,10 +19,12 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[train,dev,docs]"
 	touch $(STAMP)
 
-# The runtime-only job and the docs first, so pytest's summary stays the closing line CI reads.
-# tests/docs/ checks the site that `docs` built (SKYSENSE_SITE_DIR), without building it again.
-test: setup docs
-	PYTHON=$(PYTHON) bash .ci/runtime_only.sh
+# The runtime-only job and the docs first, side by side (each keeps one core busy), so pytest's
+# summary stays the closing line CI reads. tests/docs/ checks the site `docs` built
+# (SKYSENSE_SITE_DIR) without building it again.
+test: setup
+	PYTHON=$(PYTHON) bash .ci/runtime_only.sh & rt=$$!; \
+	$(MAKE) --no-print-directory docs; docs=$$?; wait $$rt && test $$docs -eq 0
 	SKYSENSE_SITE_DIR=$(SITE) NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile
 
 # The documentation site, offline and strict (mkdocs.yml): a broken link, a missing page or a
