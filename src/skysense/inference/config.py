@@ -114,6 +114,10 @@ class TriangulationConfig:
     #: (``triangulation.cross_speeds``). 0: off.
     surface_drift_ms: Annotated[float, Ge(0)] = 0.0
     max_drift_range_error: Annotated[float, Interval(gt=0, le=1)] = 0.1
+    #: not None: points whose range the wind estimate's uncertainty across the flight path
+    #: (the filter's sigma) would move by more than this share are held back, as the drift
+    #: gate holds them (``triangulation.range_error_held``). None: off.
+    max_wind_range_error: Annotated[float, Interval(gt=0, le=1)] | None = None
     #: > 0: each point takes the median range of its image neighbours within this radius
     #: (``inference/range_smoothing.py``: an evolving cloud surface biases each track's range
     #: by its own slide); 0 keeps every point where its track put it (the paper).

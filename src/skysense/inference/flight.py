@@ -141,6 +141,24 @@ class FlightConditions:
             return np.asarray(wind.ned_ms, float)
         return None
 
+    def wind_cross_sigma_ms(self) -> float:
+        """Standard deviation (m/s) of the removed wind across the flight path: horizontal and
+        perpendicular to the ground velocity of the two latest sample frames (the larger
+        horizontal sigma without them). The along-track wind only scales every depth alike,
+        so this is the part that spoils the ranges near the focus of expansion. From the
+        filter's ``error_cov`` (its covariance widened by the innovations); 0 without an
+        estimate (a given wind is taken as exact)."""
+        if self.wind_filter is None:
+            return 0.0
+        P = self.wind_filter.error_cov[:2, :2]
+        rows = sorted(self.ins.values(), key=lambda pt: pt[1])[-2:]
+        v = rows[-1][0].C[:2] - rows[0][0].C[:2] if len(rows) == 2 else np.zeros(2)
+        speed = float(np.linalg.norm(v))
+        if speed <= 1e-9:
+            return float(np.sqrt(np.max(np.diag(P))))
+        c = np.array([-v[1], v[0]]) / speed
+        return float(np.sqrt(max(float(c @ P @ c), 0.0)))
+
     def estimate_wind(
         self, tracks: Sequence[Track], undistort: Undistort, t: float, est: dict[str, float]
     ) -> None:

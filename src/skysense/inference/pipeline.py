@@ -45,6 +45,7 @@ from skysense.inference.result import Segmentation
 from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks, stack_last
 from skysense.inference.triangulation import (
     cross_speeds,
+    range_error_held,
     refine_points,
     triangulate_dlt,
     triangulation_angles,
@@ -306,6 +307,7 @@ class Pipeline:
         tri = cfg.triangulation
         smooth = tri.range_median_px > 0
         keeps: dict[int, np.ndarray] = {}
+        wind_sigma = self.flight.wind_cross_sigma_ms() if tri.max_wind_range_error else 0.0
         for ti, tr in enumerate(self.tracks):
             if tr.n_views < 2 or tr.n_features == 0:
                 continue
@@ -328,10 +330,12 @@ class Pipeline:
                 held = keep & (ang < tri.min_angle_deg)
                 c["held_angle"] += int(held.sum())
                 emit &= ~held
-            if tri.surface_drift_ms > 0 and emit.any():
+            if (tri.surface_drift_ms > 0 or wind_sigma > 0) and emit.any():
                 speed = cross_speeds(centres, np.asarray(tr.times),
                                      np.where(emit[:, None], X_ned, 0.0))
-                held = emit & (tri.surface_drift_ms > tri.max_drift_range_error * speed)
+                held = emit & range_error_held(speed, tri.surface_drift_ms,
+                                               tri.max_drift_range_error, wind_sigma,
+                                               tri.max_wind_range_error)
                 c["held_drift"] += int(held.sum())
                 emit &= ~held
             keeps[ti] = keep

@@ -171,6 +171,34 @@ def cross_speeds(centres: np.ndarray, times: np.ndarray, X: np.ndarray) -> np.nd
     return np.linalg.norm(np.cross(C[-1] - C[0], r), axis=1) / span
 
 
+def range_error_held(
+    cross_speed: np.ndarray,
+    surface_drift_ms: float,
+    max_drift_range_error: float,
+    wind_sigma_ms: float = 0.0,
+    max_wind_range_error: float | None = None,
+) -> np.ndarray:
+    """Which points (N,) to hold back for the range error a velocity error would cost them.
+
+    A velocity error ``u`` (m/s) across the ray costs about ``u / cross_speed`` of the range
+    (:func:`cross_speeds`). Two such errors are gated: a surface sliding at
+    ``surface_drift_ms`` (cloud evolution; off at 0), bounded by ``max_drift_range_error``, and
+    the wind estimate's uncertainty across the flight path ``wind_sigma_ms``, bounded by
+    ``max_wind_range_error`` (off when None). A point is held when either error exceeds its
+    bound (strictly).
+
+    Args:
+        cross_speed: (N,) m/s, from :func:`cross_speeds`.
+    """
+    speed = np.asarray(cross_speed, np.float64)
+    held = np.zeros(speed.shape, bool)
+    if surface_drift_ms > 0:
+        held |= surface_drift_ms > max_drift_range_error * speed
+    if max_wind_range_error is not None and wind_sigma_ms > 0:
+        held |= wind_sigma_ms > max_wind_range_error * speed
+    return held
+
+
 def air_mass_poses(
     poses: Sequence[Pose], times: Sequence[float], t_now: float, wind_ned: np.ndarray
 ) -> list[Pose]:

@@ -24,6 +24,9 @@ if TYPE_CHECKING:  # annotations only: wind_estimate re-exports this module (no 
 
 #: 99.9 % quantile of χ² with 3 degrees of freedom: the default innovation gate
 CHI2_3DOF_999 = 16.27
+#: a measurement direction with a larger variance is unobserved ((m/s)²; the square of
+#: ``wind_estimate.OBSERVED_MAX_SIGMA_MS``, which cannot be imported here: no import cycle)
+_OBSERVED_MAX_VAR = 100.0**2
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,11 @@ class WindEstimateConfig:
         adjusted_poses: measure with the sliding-window adjustment's poses (True) or the INS
             poses (False). The adjustment, run with the wind of the moment, can explain a
             cloud drift it does not know as a slow yaw of the cameras; the INS poses cannot.
+        innovation_samples: > 0 lets the recent innovations, averaged over about this many
+            measurements, widen each measurement's covariance and the filter's reported
+            error (:class:`WindFilter`, ``error_cov``). 0: off. Successive measurements share
+            tracks and the INS attitude walk, so their errors are correlated and scatter far
+            beyond their covariance; the filter then follows them and its sigma says nothing.
     """
 
     enabled: bool = False
@@ -74,6 +82,7 @@ class WindEstimateConfig:
     floor_sigma_m: Annotated[float, Ge(0)] = 0.0
     min_interval_s: Annotated[float, Ge(0)] = 0.0
     adjusted_poses: bool = False
+    innovation_samples: Annotated[float, Ge(0)] = 0.0
 
 
 def with_floor(measurement: WindMeasurement, floor_sigma_ms: float) -> WindMeasurement:
@@ -93,6 +102,19 @@ class WindFilter:
         process_sigma_ms_per_sqrt_s: random-walk noise, m/s per √s (gusts).
         gate_chi2: measurements whose squared Mahalanobis innovation exceeds this are rejected.
         t0: time of the prior, s; None takes the first update's time.
+        innovation_samples: n > 0 adapts to the innovations ``y`` (measurement − state)
+            of the horizontal wind (the vertical is a held pseudo-observation), each averaged
+            exponentially with weight ``1 / n`` per measurement, before the scaling and the
+            gate. (1) ``innovation_scale``, the squared Mahalanobis innovation per observed
+            horizontal direction (``2 − n_unobserved``), from 1: a consistent filter averages
+            1; above it, the measurement's covariance is scaled by it, so measurements that
+            scatter beyond their covariance weigh less. (2) the excess of ``y yᵀ`` over its
+            predicted covariance ``P + R`` in the directions the measurement observes, from 0:
+            its positive part is added to ``P`` in :attr:`error_cov`, what the state may be
+            off by (innovation-based covariance matching: R. K. Mehra, "Approaches to
+            adaptive filtering", IEEE Trans. Automatic Control 17(5), 1972). Random-walk
+            filters keep ``P`` near ``√(Q R)`` whatever the measurements do, so ``P`` alone
+            stays small while biased measurements pull the state away. 0: off.
     """
 
     def __init__(
@@ -102,6 +124,7 @@ class WindFilter:
         process_sigma_ms_per_sqrt_s: float = 0.05,
         gate_chi2: float = CHI2_3DOF_999,
         t0: float | None = None,
+        innovation_samples: float = 0.0,
     ) -> None:
         self._x = check_shape(np.array(prior_wind_ned, np.float64), [3], "prior_wind_ned")
         self._P = (
@@ -110,6 +133,11 @@ class WindFilter:
         self._q = check_range(process_sigma_ms_per_sqrt_s, "process_sigma_ms_per_sqrt_s", low=0)
         self._gate = check_range(gate_chi2, "gate_chi2", low=0, low_open=True)
         self._t = t0
+        self._innov_n = check_range(innovation_samples, "innovation_samples", low=0)
+        #: the running average of the squared innovation per observed direction (1 at start)
+        self.innovation_scale = 1.0
+        #: (2, 2) the running average of ``y yᵀ − (P + R)``, horizontal, observed directions
+        self._excess = np.zeros((2, 2))
         self.n_updates = 0
         self.n_rejected = 0
 
@@ -123,6 +151,7 @@ class WindFilter:
             config.prior_sigma_ms,
             config.process_sigma_ms_per_sqrt_s,
             config.gate_chi2,
+            innovation_samples=config.innovation_samples,
         )
 
     @property
@@ -140,6 +169,16 @@ class WindFilter:
         """(3,) standard deviation per NED axis, m/s."""
         return np.sqrt(np.diag(self._P))
 
+    @property
+    def error_cov(self) -> np.ndarray:
+        """(3, 3) what the state may be off by, (m/s)²: ``P`` plus the positive part of the
+        innovations' excess over their predicted covariance (``innovation_samples``; equal
+        to :attr:`cov` when that is off)."""
+        lam, vec = np.linalg.eigh(0.5 * (self._excess + self._excess.T))
+        out = self._P.copy()
+        out[:2, :2] += (vec * np.maximum(lam, 0.0)) @ vec.T
+        return out
+
     def predict(self, t: float) -> None:
         """Advance to time t: the covariance grows by ``q² Δt`` per axis (never backwards)."""
         if self._t is not None and t > self._t:
@@ -155,14 +194,30 @@ class WindFilter:
         if measurement is None:
             return False
         y = np.asarray(measurement.wind_ned, float) - self._x
-        s = self._P + np.asarray(measurement.cov, float)
-        if float(y @ np.linalg.solve(s, y)) > self._gate:
+        r = np.asarray(measurement.cov, float)
+        s = self._P + r
+        d2 = float(y @ np.linalg.solve(s, y))
+        if self._innov_n > 0:
+            alpha = min(1.0, 1.0 / self._innov_n)
+            yh, sh = y[:2], s[:2, :2]
+            dof = max(2 - int(measurement.n_unobserved), 1)
+            self.innovation_scale += alpha * (
+                float(yh @ np.linalg.solve(sh, yh)) / dof - self.innovation_scale
+            )
+            lam, vec = np.linalg.eigh(r[:2, :2])
+            seen = vec[:, lam < _OBSERVED_MAX_VAR]  # the directions the measurement observes
+            proj = seen @ seen.T
+            self._excess += alpha * (proj @ (np.outer(yh, yh) - sh) @ proj - self._excess)
+            r = r * max(1.0, self.innovation_scale)
+            s = self._P + r
+            d2 = float(y @ np.linalg.solve(s, y))
+        if d2 > self._gate:
             self.n_rejected += 1
             return False
         gain = np.linalg.solve(s, self._P).T  # P S⁻¹ (S and P symmetric)
         i_k = np.eye(3) - gain
         # Joseph form keeps P symmetric positive definite whatever the rounding.
-        self._P = i_k @ self._P @ i_k.T + gain @ measurement.cov @ gain.T
+        self._P = i_k @ self._P @ i_k.T + gain @ r @ gain.T
         self._P = 0.5 * (self._P + self._P.T)
         self._x = self._x + gain @ y
         self.n_updates += 1
