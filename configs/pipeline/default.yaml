@@ -85,6 +85,20 @@ triangulation:
   # out identical (v sin θ reaches 10 m/s 4.5 degrees off the focus of expansion).
   surface_drift_ms: 0.0
   max_drift_range_error: 0.1
+  # ON: the wind gate (issue 24). Points whose range the wind estimate's uncertainty across
+  # the flight path would move by more than 10 % are held back (counted in held_drift): the
+  # filter's cross-track sigma over the speed their baseline grew across their ray
+  # (triangulation.range_error_held; the sigma widened by the innovations, wind.estimate
+  # innovation_samples). Flight-like, true masks, wind not given, with it and innovation_samples
+  # against neither: 250 kt 200 m outliers > 1 km 0.0 % of the outside cells (vs 14.5 %: at
+  # 11-12 km, in front of the small cloud 6 degrees off the focus of expansion, while the INS
+  # attitude walk pulled the wind 2.4 m/s low), worst 1 km bin < 10 km 98.9 % (98.5), first
+  # inside 13.85 km (same); 50 m 0.0 % (0.0), 97.2 % (97.0), 14.01 km (same); 70 kt 200 m
+  # 7.9 % (11.1), 72.9 % (70.3), 13.30 km (same); 70 kt 50 m 5.5 % (10.2), 74.8 % (76.6),
+  # 12.37 km (13.10: the cost, sigma 0.55 m/s holds points within 9 degrees of the focus at
+  # 36 m/s). Clean 200 m: 250 kt identical; 70 kt first inside 14.08 km (14.28), inside < 7 km
+  # 100 % (same). At 15 % the 250 kt 200 m outliers stay at 6.2 %; 5 % costs 400 m there.
+  max_wind_range_error: 0.1
 plausibility:
   max_reprojection_px: 10.0
   max_range_m: 20000.0
@@ -138,6 +152,16 @@ wind:
     # measured with the INS poses: the adjustment, run with the wind of the moment, explains
     # an unknown drift as a slow yaw (with adjusted poses the estimate reached 3 of 4.8 m/s)
     adjusted_poses: false
+    # ON (3): the filter adapts to its innovations (inference/wind_filter.py): successive
+    # measurements share tracks and the INS attitude walk, so their errors are correlated; at
+    # 250 kt 200 m they swung from 6 to -0.1 m/s against 4.8 while the filter's sigma said
+    # 0.7. Their squared Mahalanobis innovation, averaged over ~3 measurements, scales each
+    # measurement's covariance (when above 1), and their excess over its prediction widens
+    # the sigma the wind gate above uses. Wind error at 8 km, with / without (and the gate):
+    # 250 kt 200 m 0.55 / 0.77, 50 m 0.54 / 0.89; largest error 5-11 km at 200 m 1.2 / 2.1.
+    # 70 kt (2.3-2.5 m/s either way) not helped: there the measurement itself is biased
+    # (evolving texture), smoothly, and the innovations stay inside their covariance.
+    innovation_samples: 3
 adjustment:
   # ON: the last 10 sample frames' poses and the tracks' points refined together
   # (inference/adjustment.py), the INS poses as priors with clip.yaml's nav_accuracy. On
