@@ -140,3 +140,27 @@ def test_critical_distance_grows_with_speed_and_shrinks_with_bank() -> None:
     assert critical_distance(120) > critical_distance(70)
     assert critical_distance(70, max_bank_deg=45) < critical_distance(70)
     assert critical_distance(0, cloud_diameter_m=1000) == pytest.approx(500.0)
+
+
+def test_a_refused_octomap_write_raises_and_keeps_the_old_files(tmp_path: Path, monkeypatch):
+    """OctoMap's own file writer only printed a warning on a full disk; the bytes now go
+    through core.files, so the run stops with one WriteError and grid.bt stays whole."""
+    import errno
+    import os
+
+    from skysense.core.errors import WriteError
+
+    pytest.importorskip("octomap")
+    keys, probs = np.array([[10, 0, -5]]), np.array([0.9])
+    bt, ot = tmp_path / "g.bt", tmp_path / "g.ot"
+    assert write_octomap(keys, probs, 300.0, str(bt), str(ot))
+    before = bt.read_bytes(), ot.read_bytes()
+
+    def full(src, dst):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(dst))
+
+    monkeypatch.setattr(os, "replace", full)
+    with pytest.raises(WriteError, match="no space left"):
+        write_octomap(np.array([[1, 2, 3]]), np.array([0.8]), 300.0, str(bt), str(ot))
+    assert (bt.read_bytes(), ot.read_bytes()) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.bt", "g.ot"]

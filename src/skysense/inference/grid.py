@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skysense.core.files import write_bytes_atomic
 from skysense.core.limits import check_buffer, format_bytes
 from skysense.inference.config import GridConfig
 
@@ -242,10 +243,18 @@ def write_octomap(
 
     Returns:
         True when written; False when the binding is not importable.
+
+    Raises:
+        WriteError: the system refused the write (a full disk, say); the file is not left
+            half-written.
     """
     tree = octree(keys, p, cell_m)
     if tree is None:
         return False
-    # .ot first: writeBinary turns the tree into max-likelihood (0/1) before it writes
-    ok = path_ot is None or bool(tree.write(str(path_ot).encode()))
-    return bool(tree.writeBinary(str(path_bt).encode())) and ok
+    # The binding gives the bytes and core.files writes them: given a file name, OctoMap's
+    # C++ stream only printed a warning and returned False on a full disk, and a run went on
+    # with a truncated grid.bt. .ot first: writeBinary turns the tree into max-likelihood (0/1).
+    if path_ot is not None:
+        write_bytes_atomic(path_ot, tree.write())
+    write_bytes_atomic(path_bt, tree.writeBinary())
+    return True
