@@ -73,7 +73,10 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[dict]]:
         ("flicker_on", 2, Withholding(truth)),
         ("flicker_off", 0, Withholding(truth)),
     ):
-        cfg = load_pipeline_config("default", overrides={"filters.mask_hold_frames": hold})
+        # the wind gate off: while the filter starts from its 5 m/s prior it holds most of
+        # the first kilometre's points, and 7 cells there make a ratio test of one cell
+        overrides = {"filters.mask_hold_frames": hold, "triangulation.max_wind_range_error": None}
+        cfg = load_pipeline_config("default", overrides=overrides)
         res = run_clip(clip, root / name, cfg, seg, show_progress=False)
         out[name] = res.rows
     return out
