@@ -69,12 +69,28 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         raise ConfigError(f"--workers must be at least 1, got {n}")
     import dask
 
-    # The workers' statistical profiler takes the GIL every 10 ms to walk the task's stack,
-    # and the pipeline is many short numpy calls from Python: off for local clusters (a shared
-    # cluster's operator decides for theirs: distributed.worker.profile.enabled). Even so, a
-    # run's iteration times in a campaign worker are about 1.3x those of the same run started
-    # alone (bench-out/flight-bench against direct runs, 2026-12-16): compare like with like.
-    with warnings.catch_warnings(), dask.config.set({"distributed.worker.profile.enabled": False}):
+    # Two of distributed's defaults slow a run down in a worker, so local clusters turn them
+    # off (a shared cluster's operator decides for theirs):
+    # - the workers' statistical profiler takes the GIL every 10 ms to walk the task's stack,
+    #   and the pipeline is many short numpy calls from Python (worker.profile.enabled);
+    # - the nanny starts each worker with MALLOC_TRIM_THRESHOLD_=65536 (to hand freed memory
+    #   back to the OS). Setting it at all switches off glibc's sliding mmap threshold, so
+    #   every array over 128 KiB (an 800x600 float image is 3.8 MB) is mmapped, page-faulted
+    #   and unmapped anew: a flight-like 250 kt run's median iteration 98 -> 145 ms, its
+    #   system time 4 -> 15 s, alone on the machine (issue 24: the "1.3x slower in a worker").
+    #   None removes it from the spawn environment (distributed.nanny._get_env_variables);
+    # - the event loop's watchdogs wake the worker's main thread 50 times a second (tick,
+    #   20 ms), the dashboard's system monitor every 500 ms and the memory monitor every
+    #   100 ms, and each wake-up takes the GIL from the run: at 1 s, 5 s and 1 s the same run's
+    #   median went 126 -> 112 ms (alone: 98 ms).
+    local_settings = {
+        "distributed.worker.profile.enabled": False,
+        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+        "distributed.admin.tick.interval": "1s",
+        "distributed.admin.system-monitor.interval": "5s",
+        "distributed.worker.memory.monitor-interval": "1s",
+    }
+    with warnings.catch_warnings(), dask.config.set(local_settings):
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         cluster = LocalCluster(
             n_workers=n,
