@@ -13,6 +13,7 @@ the README's links, and that nothing is loaded from the network.
 from __future__ import annotations
 
 import html
+import json
 import os
 import re
 import subprocess
@@ -217,16 +218,18 @@ def test_api_reference_has_every_public_object_with_its_docstring(site: Path) ->
 def test_command_reference_is_each_commands_own_help(site: Path) -> None:
     """cli.html is generated from the click commands: every command's whole ``--help`` text is
     on the page as click prints it, so the page and ``--help`` cannot say different things."""
-    sys.path.insert(0, str(ROOT / "docs" / "_hooks"))
-    try:
-        from pages import help_texts
-    finally:
-        sys.path.remove(str(ROOT / "docs" / "_hooks"))
+    # the help texts from a fresh interpreter, as the site build made them: in this worker an
+    # earlier test may have left a command registered or a module patched
+    code = ("import json, sys; sys.path.insert(0, sys.argv[1]); from pages import help_texts; "
+            "print(json.dumps(help_texts()))")
+    done = subprocess.run([sys.executable, "-c", code, str(ROOT / "docs" / "_hooks")],
+                          capture_output=True, text=True, check=True, cwd=ROOT)
+    helps = [tuple(pair) for pair in json.loads(done.stdout)]
     page = _parse(site / "cli.html")
     text = html.unescape("".join(page.text))
-    helps = help_texts()
     assert len(helps) > 15 and any(p == "skysense data split" for p, _ in helps)
-    assert [p for p, h in helps if h.strip() not in text] == []
+    missing = [p for p, h in helps if h.strip() not in text]
+    assert missing == []
     assert any("--group-by" in h for p, h in helps if p == "skysense data split")
 
 

@@ -28,8 +28,9 @@ def _snapshot(run: Path) -> dict[str, str]:
 
 
 def _cmd(clip: Path, out: Path, baseline: int) -> list[str]:
+    # the paper's config: the cheapest pipeline; what is checked is the swap, not the estimate
     return [sys.executable, "-m", "skysense", "run", "--clip", str(clip), "--mask-source",
-            "truth", "--baseline-m", str(baseline), "--out", str(out)]
+            "truth", "--config", "paper", "--baseline-m", str(baseline), "--out", str(out)]
 
 
 def _env() -> dict[str, str]:

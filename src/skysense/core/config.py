@@ -137,7 +137,7 @@ def _build(cls: type, data: Any, source: str, prefix: str) -> Any:
             near = difflib.get_close_matches(str(key), list(fields), n=3)
             hint = f"; did you mean {', '.join(repr(n) for n in near)}?" if near else ""
             allowed = ", ".join(fields)
-            name = shown(key) if not isinstance(key, str) else key
+            name = shown(key) if not isinstance(key, str) or not key.isprintable() else key
             raise ConfigError(f"unknown key '{prefix}{name}'{hint} (allowed: {allowed})", source)
     kwargs = {}
     for name, field in fields.items():
