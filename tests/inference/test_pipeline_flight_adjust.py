@@ -1,7 +1,8 @@
 """The pipeline's sliding-window adjustment (issue 12, ``configs/pipeline/default.yaml``) on
 synthetic scenes: points pulled to the truth under attitude noise, and views between
 adjustments corrected by the latest one. The scene is tests/inference/flight_scene.py's (see
-there); test_pipeline_flight_wind.py has the wind estimate and the rest of default.yaml's flight parts.
+there); test_pipeline_flight_wind.py has the wind estimate and the rest of default.yaml's
+flight parts.
 """
 
 from __future__ import annotations
