@@ -25,7 +25,7 @@ $(STAMP): pyproject.toml
 test: setup
 	PYTHON=$(PYTHON) bash .ci/runtime_only.sh & rt=$$!; \
 	$(MAKE) --no-print-directory docs; docs=$$?; wait $$rt && test $$docs -eq 0
-	SKYSENSE_SITE_DIR=$(SITE) NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile
+	SKYSENSE_SITE_DIR=$(SITE) NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder
 
 # The documentation site, offline and strict (mkdocs.yml): a broken link, a missing page or a
 # docstring the API generator cannot parse fails it. Open $(SITE)/index.html.
@@ -37,7 +37,7 @@ test-runtime: setup
 	PYTHON=$(PYTHON) bash .ci/runtime_only.sh
 
 test-all: setup
-	NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile -m "slow or not slow"
+	NO_ALBUMENTATIONS_UPDATE=1 $(PY) -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder -m "slow or not slow"
 
 lint: setup
 	$(VENV)/bin/ruff check src tests benchmarks

@@ -20,6 +20,43 @@ os.environ.setdefault("NO_ALBUMENTATIONS_UPDATE", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+#: seconds each of the longest test files takes on the project's 2-core machine (setup
+#: included; ``pytest --durations``). Only the order uses them: ``make test`` runs with
+#: ``--dist loadfile --no-loadscope-reorder``, and handing the longest files out first
+#: (longest-processing-time-first) keeps one worker from running a long file alone at the
+#: end. A file missing here only starts later; a wrong figure costs time, never a test.
+LONGEST_FILES_S = {
+    "test_readme.py": 100,
+    "campaign/test_campaign_local.py": 48,
+    "export/test_quantize.py": 46,
+    "test_demo.py": 44,
+    "docs/test_tutorial.py": 36,
+    "inference/test_pipeline_flicker.py": 34,
+    "inference/test_run_atomic.py": 30,
+    "export/test_export_onnx.py": 25,
+    "training/test_training_resume.py": 25,
+    "inference/test_ultralytics_compat.py": 24,
+    "inference/test_pipeline_synthetic.py": 22,
+    "campaign/test_campaign_faults.py": 14,
+    "training/test_training_ddp.py": 14,
+    "training/test_training_run.py": 14,
+    "report/test_report_page.py": 14,
+    "docs/test_site.py": 12,
+    "report/test_frame_views.py": 12,
+}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The longest files first (LONGEST_FILES_S), every other file after them in its order."""
+    here = os.path.dirname(__file__)
+
+    def seconds(item: pytest.Item) -> float:
+        rel = os.path.relpath(str(item.path), here).replace(os.sep, "/")
+        return LONGEST_FILES_S.get(rel, 0)
+
+    items.sort(key=lambda item: -seconds(item))  # stable: the rest keep collection order
+
+
 def write_tiny_clip(root, n: int = 8, size=(64, 48), speed_ms: float = 50.0, fps: float = 10.0,
                     masks: bool = True):
     """A small valid clip (frames with a bright cloud blob, masks, meta.csv, truth.yaml).

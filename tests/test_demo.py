@@ -80,14 +80,19 @@ def test_demo_writes_run_and_report_and_caches_clip(
 
 
 def test_demo_train_trains_exports_and_runs(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """The long way on a small dataset rendered into --out beforehand, which the demo reuses
+    (rendering its own 20 images at 640x480 would triple the test's time)."""
     pytest.importorskip("torch")
+    from skysense.sim import render_dataset
+
+    render_dataset(tmp_path / "dataset", 8, size=(160, 120), seed=5, workers=1)
     args = [
         "demo",
         "--out",
         str(tmp_path),
         "--train",
         "--train-minutes",
-        "0.5",
+        "0.1",
         "--train-images",
         "20",
         "--size",
@@ -96,7 +101,8 @@ def test_demo_train_trains_exports_and_runs(tmp_path: Path, capsys: pytest.Captu
         "12",
     ]
     assert main(args) == 0
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert f"using the rendered dataset {tmp_path / 'dataset'}" in err
     assert (tmp_path / "train" / "last.pt").is_file()
     assert f"model: {tmp_path / 'model.onnx'}" in out
     assert (tmp_path / "run-250kt" / "report.html").is_file()

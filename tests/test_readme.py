@@ -3,7 +3,9 @@
 
 The pages are read in ``PAGES`` order, each building on the ones before (the guide's
 training page trains on the dataset its sim page rendered). A command line that appears
-verbatim on an earlier page runs once: the README's tour repeats guide commands. Blocks
+verbatim on an earlier page runs once: the README's tour repeats guide commands. Two lines run
+elsewhere: ``skysense demo`` (tests/test_demo.py) and ``torchrun`` (two processes,
+tests/training/test_training_ddp.py). Blocks
 fenced ``bash`` or ``py`` are examples on data the guide does not make (a campaign's own
 flights) and do not run.
 
@@ -20,8 +22,6 @@ import glob
 import re
 import shlex
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import cv2
@@ -46,7 +46,7 @@ SHRINK = [
     (r"(sim clip .*)$", r"\1 --max-frames 8 --size 320x240"),
     (r"(skysense(\.cli)? train .*)$", r"\1 --epochs 1"),
     (r"configs/train/cpu_small\.yaml", "configs/train/ci.yaml"),
-    (r"--train-minutes \S+", "--train-minutes 0.5"),
+    (r"--train-minutes \S+", "--train-minutes 0.1"),
     (r"(?<![\w/.])configs/", f"{REPO_CONFIGS.as_posix()}/"),
 ]
 
@@ -136,12 +136,8 @@ def test_readme_commands_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
         if line.startswith("skysense demo"):
             continue  # tests/test_demo.py runs the demo
         args = _shrink(line)
-        if line.startswith("torchrun "):  # two real processes, as a user starts them
-            torchrun = Path(sys.executable).with_name("torchrun")
-            done = subprocess.run([str(torchrun), *args], capture_output=True, text=True,
-                                  timeout=600)
-            assert done.returncode == 0, f"command failed: {line}\n{done.stderr[-2000:]}"
-            continue
+        if line.startswith("torchrun "):
+            continue  # tests/training/test_training_ddp.py runs it (two real processes)
         assert main(args) == 0, f"command failed: {line}\n(run as: skysense {args})"
     for page in PAGES:
         for block in page_blocks(page, "python"):

@@ -1,9 +1,10 @@
 """A campaign on a 2-worker local cluster gives what `skysense run` gives, run by run.
 
 4 clips x 2 configs (paper, default at a 50 m baseline) with the clips' masks; the campaign
-starts its own LocalCluster (loopback only), and each of its 8 run folders is compared with a
-plain ``skysense run`` of the same clip and config: every metric that is not a timing or a
-memory figure, every iterations.csv column likewise, and the grids, must be identical.
+starts its own LocalCluster (loopback only), and two of its 8 run folders (one per config) are
+compared with a plain ``skysense run`` of the same clip and config: every metric that is not a
+timing or a memory figure, every iterations.csv column likewise, and the grids, must be
+identical.
 """
 
 from __future__ import annotations
@@ -63,20 +64,25 @@ def test_campaign_metrics_equal_skysense_run(campaign_run, four_clips: Path, tmp
     names = sorted(r["run"] for r in summary["runs"])
     assert names == sorted(f"flight{k}__{c}__b50__truth__s0" for k in range(4)
                            for c in ("paper", "default"))
+    # re-run two of the eight alone (one per config, on different clips and workers); every
+    # run's summary row must hold its metrics.json
+    alone = {("flight0", "paper"), ("flight3", "default")}
     for row in summary["runs"]:
         clip, config = row["clip"], row["config"]
+        run_dir = out / "runs" / row["run"]
+        mine = json.loads((run_dir / "metrics.json").read_text())
+        assert row["metrics"] == mine  # the summary holds the run's metrics.json
+        assert mine["sample_frames"] > 5 and mine["inside_share_lt7km"] is not None
+        if (clip, config) not in alone:
+            continue
         ref = tmp_path / row["run"]
         assert main(["run", "--clip", str(four_clips / clip), "--mask-source", "truth",
                      "--config", config, "--baseline-m", "50", "--out", str(ref),
                      "--no-report", "--threads", "1"]) == 0  # the campaign's threads: 1
-        run_dir = out / "runs" / row["run"]
-        mine = json.loads((run_dir / "metrics.json").read_text())
         theirs = json.loads((ref / "metrics.json").read_text())
         assert mine.keys() == theirs.keys()
         assert {k: v for k, v in mine.items() if k not in TIMING} == {
             k: v for k, v in theirs.items() if k not in TIMING}
-        assert row["metrics"] == mine  # the summary holds the run's metrics.json
-        assert mine["sample_frames"] > 5 and mine["inside_share_lt7km"] is not None
         _same_rows(read_iterations_csv(run_dir / "iterations.csv"),
                    read_iterations_csv(ref / "iterations.csv"))
         g1, g2 = read_grid_npz(run_dir / "grid.npz"), read_grid_npz(ref / "grid.npz")

@@ -20,13 +20,15 @@ from skysense.inference import Segmenter  # noqa: E402
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
-    """(toy dataset, checkpoint, float export) of the CI recipe trained for a few epochs."""
+    """(toy dataset, checkpoint, float export) of the CI recipe trained for two epochs."""
     root = tmp_path_factory.mktemp("q")
     data = root / "toy"
     make_toy_dataset(data, 16, 8, size=(128, 96), channels=3, seed=0)
     run = root / "run"
     ci = str(REPO_CONFIGS / "train" / "ci.yaml")
-    assert main(["train", "--config", ci, "--data", str(data), "--out", str(run)]) == 0
+    # 2 of the recipe's 5 epochs: the int8 model is judged against this float one, not the truth
+    assert main(["train", "--config", ci, "--data", str(data), "--out", str(run),
+                 "--epochs", "2"]) == 0
     float_path = root / "float.onnx"
     assert main(["export", "--weights", str(run / "last.pt"), "--out", str(float_path),
                  "--conf", "0.3"]) == 0

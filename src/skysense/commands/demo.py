@@ -43,7 +43,9 @@ def _render_clip(clip_dir: Path, settings: dict) -> None:
 
 
 def _train_model(out: Path, n_images: int, minutes: float) -> Path:
-    """Render a dataset, train the ``n`` model on it and export it; returns the ONNX path."""
+    """Render a dataset (or reuse the one rendered into ``out`` before), train the shipped
+    model's recipe (configs/train/demo.yaml) on it for ``minutes`` and export it; returns the
+    ONNX path."""
     from skysense.core.paths import config_path
     from skysense.export.onnx_export import export_onnx
     from skysense.sim import render_dataset
@@ -51,7 +53,9 @@ def _train_model(out: Path, n_images: int, minutes: float) -> Path:
     from skysense.training.trainer import train
 
     data = out / "dataset"
-    if not (data / "dataset.yaml").is_file():
+    if (data / "dataset.yaml").is_file():
+        click.echo(f"using the rendered dataset {data}", err=True)
+    else:
         click.echo(f"rendering {n_images} training images into {data}", err=True)
         render_dataset(data, n_images, size=(640, 480), seed=1, progress=progress)
     cfg = load_train_config(
@@ -78,8 +82,20 @@ def _train_model(out: Path, n_images: int, minutes: float) -> Path:
     is_flag=True,
     help="First train a model from scratch on a freshly rendered dataset (the long way).",
 )
-@click.option("--train-minutes", type=FiniteFloat(0.5), default=10.0, show_default=True)
-@click.option("--train-images", type=OptionInt(20), default=400, show_default=True)
+@click.option(
+    "--train-minutes",
+    type=FiniteFloat(0.1),
+    default=10.0,
+    show_default=True,
+    help="Training time (the epoch in which it runs out is the last).",
+)
+@click.option(
+    "--train-images",
+    type=OptionInt(20),
+    default=400,
+    show_default=True,
+    help="Images to render for training (a dataset already in --out is reused).",
+)
 @click.option("--speed-kt", type=click.Choice(["70", "250"]), default="250", show_default=True)
 @click.option(
     "--model",

@@ -166,6 +166,12 @@ class GridConfig:
     #: cells below this probability are dropped, and cells farther than ``extent_m`` from the
     #: aircraft (horizontally) too: the grid's memory stays bounded over a long flight.
     min_p: Annotated[float, Interval(ge=0, lt=1)] = 1e-3
+    #: the inverse sensor model (``inference.ray_spread``): a cloud surface assumed to slide
+    #: up to this many m/s under its features; each point's evidence is spread along its ray
+    #: with a relative range sigma of ``range_spread_ms / cross_speed`` (at most
+    #: ``range_spread_max_sigma``). 0: off, every point counts in its one cell (the paper).
+    range_spread_ms: Annotated[float, Ge(0)] = 0.0
+    range_spread_max_sigma: Annotated[float, Interval(gt=0, le=0.45)] = 0.3
     extent_m: Annotated[float, Gt(0)] = 30000.0
 
 

@@ -95,11 +95,14 @@ class OccupancyGrid:
         points: np.ndarray,
         decays: Callable[[np.ndarray], np.ndarray] | None = None,
         aircraft_ne: np.ndarray | None = None,
+        weights: np.ndarray | None = None,
     ) -> None:
         """Apply one update with this iteration's points.
 
         Args:
             points: (N, >= dims) NED points of this iteration (after all filters).
+            weights: (N,) how much of a point each one counts (``ray_spread``: the samples
+                of one point's ray share its one point); None: 1 each, the paper's rule.
             decays: optional function of cell centres (M, dims) → (M,) bool: which cells
                 without points decay (``None``: all of them, the paper's rule).
             aircraft_ne: the aircraft's (north, east); with it, cells farther than
@@ -109,7 +112,11 @@ class OccupancyGrid:
         pts = np.asarray(points, float).reshape(
             -1, np.asarray(points).shape[-1] if np.size(points) else self.dims
         )
-        if len(pts):
+        if len(pts) and weights is not None:
+            hit_keys, where = np.unique(self.key_of(pts), axis=0, return_inverse=True)
+            counts = np.bincount(where.reshape(-1), weights=np.asarray(weights, float),
+                                 minlength=len(hit_keys))
+        elif len(pts):
             hit_keys, counts = np.unique(self.key_of(pts), axis=0, return_counts=True)
         else:
             hit_keys, counts = np.zeros((0, self.dims), np.int64), np.zeros(0, np.int64)

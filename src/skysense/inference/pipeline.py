@@ -41,6 +41,7 @@ from skysense.inference.grid import (
 from skysense.inference.mask_memory import MaskMemory
 from skysense.inference.plausibility import check_points
 from skysense.inference.range_smoothing import median_range
+from skysense.inference.ray_spread import range_sigma, spread_along_rays
 from skysense.inference.result import Segmentation
 from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks, stack_last
 from skysense.inference.triangulation import (
@@ -192,8 +193,8 @@ class Pipeline:
         self._start_track(gray, mask, pose, up.t, tracked, c)
         self.flight.adjust(self.tracks, self._undistorted, up.t, up.estimates, self._n_samples)
         self.flight.estimate_wind(self.tracks, self._undistorted, up.t, up.estimates)
-        up.points = self._triangulate(pose, up.t, c)
-        self._update_grids(up.points, pose)
+        up.points, sigma = self._triangulate(pose, up.t, c)
+        self._update_grids(up.points, sigma, pose)
         self.tracks = prune_tracks(self.tracks, self.config.tracking)
         while len(self.tracks) > self.config.tracking.max_tracks:
             self.tracks.pop(0)
@@ -298,12 +299,16 @@ class Pipeline:
         self._undistort_cache[tr.track_id] = (key, und)
         return und
 
-    def _triangulate(self, pose: Pose, t: float, c: dict[str, int]) -> np.ndarray:
+    def _triangulate(
+        self, pose: Pose, t: float, c: dict[str, int]
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Stages 5–7: triangulate every track, test plausibility, smooth the ranges (when
-        ``triangulation.range_median_px`` > 0), cluster; returns NED points."""
+        ``triangulation.range_median_px`` > 0), cluster; returns (N, 3) NED points and (N,)
+        their relative range sigmas for the grid (``ray_spread.range_sigma``; 0 when off)."""
         cfg = self.config
         ref = None if cfg.triangulation.absolute_poses else self._reference
-        out_pts, out_src, out_px, out_ctr = [], [], [], []
+        out_pts, out_src, out_px, out_ctr, out_sig = [], [], [], [], []
+        spread = cfg.grid.range_spread_ms
         tri = cfg.triangulation
         smooth = tri.range_median_px > 0
         keeps: dict[int, np.ndarray] = {}
@@ -330,7 +335,8 @@ class Pipeline:
                 held = keep & (ang < tri.min_angle_deg)
                 c["held_angle"] += int(held.sum())
                 emit &= ~held
-            if (tri.surface_drift_ms > 0 or wind_sigma > 0) and emit.any():
+            speed = np.full(len(X_ned), np.inf)
+            if (tri.surface_drift_ms > 0 or wind_sigma > 0 or spread > 0) and emit.any():
                 speed = cross_speeds(centres, np.asarray(tr.times),
                                      np.where(emit[:, None], X_ned, 0.0))
                 held = emit & range_error_held(speed, tri.surface_drift_ms,
@@ -341,11 +347,13 @@ class Pipeline:
             keeps[ti] = keep
             idx = np.flatnonzero(emit)
             out_pts.append(X_ned[idx])
+            out_sig.append(range_sigma(speed[idx], spread, cfg.grid.range_spread_max_sigma))
             out_src.append(np.stack([np.full(len(idx), ti), idx], axis=1))
             if smooth:  # where each point is seen now, for its image neighbours
                 out_px.append(und[-1][idx])
                 out_ctr.append(np.broadcast_to(poses[-1].C, (len(idx), 3)))
         pts = np.concatenate(out_pts) if out_pts else np.zeros((0, 3))
+        sig = np.concatenate(out_sig) if out_sig else np.zeros(0)
         src = np.concatenate(out_src) if out_src else np.zeros((0, 2), np.int64)
         if smooth and len(pts):
             pts = median_range(pts, np.concatenate(out_ctr), np.concatenate(out_px),
@@ -356,22 +364,26 @@ class Pipeline:
             c["lost_cluster"] += int((~ck).sum())
             for ti, fi in src[~ck]:
                 keeps[int(ti)][int(fi)] = False
-            pts = pts[ck]
+            pts, sig = pts[ck], sig[ck]
         for ti, keep in keeps.items():
             self.tracks[ti].keep(keep)
         c["points_triangulated"] = len(pts)
-        return pts
+        return pts, sig
 
-    def _update_grids(self, points: np.ndarray, pose: Pose) -> None:
-        """Stage 8: both grids, decaying everywhere or only where the camera could see."""
+    def _update_grids(self, points: np.ndarray, sigma: np.ndarray, pose: Pose) -> None:
+        """Stage 8: both grids, decaying everywhere or only where the camera could see; with
+        ``grid.range_spread_ms`` each point's evidence spread along its ray (``ray_spread``)."""
         g = self.config.grid
+        weights = None
+        if sigma.any():
+            points, weights = spread_along_rays(points, pose.C, sigma, g.cell_m / 2)
         d3 = d2 = None
         if g.decay_visible_only:
             rng = self.config.plausibility.max_range_m
             d3 = lambda cen: visible_3d(cen, pose, self.camera, rng)  # noqa: E731
             d2 = lambda cen: visible_2d(cen, pose, self.camera, rng)  # noqa: E731
-        self.grid3d.update(points, d3, pose.C[:2])
-        self.grid2d.update(points[:, :2], d2, pose.C[:2])
+        self.grid3d.update(points, d3, pose.C[:2], weights)
+        self.grid2d.update(points[:, :2], d2, pose.C[:2], weights)
 
     # --- display ------------------------------------------------------------------------
 

@@ -17,6 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.collections import PolyCollection
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
@@ -72,42 +73,19 @@ def radar_figure(
     ax.set_theta_direction(-1)
     has_states = bool(np.any((state2d == 1) | (state2d == 2)))
     ax.set_facecolor(ORANGE if has_states else "#dddddd")
-    size = p2d.shape[0]
-    ii, jj = np.meshgrid(np.arange(size), np.arange(size), indexing="ij")
-    dn = (k0[0] + ii + 0.5) * cell_m - aircraft_ne[0]
-    de = (k0[1] + jj + 0.5) * cell_m - aircraft_ne[1]
-    rng_km = np.hypot(dn, de) / 1000.0
-    bearing = np.arctan2(de, dn) - heading_rad
-    width = np.arctan2(cell_m / 2.0, np.maximum(rng_km * 1000.0, cell_m)) * 2.0
-    cell_km = cell_m / 1000.0
-    sel = rng_km <= range_km
+    sel = _cells_within(p2d.shape[0], k0, cell_m, aircraft_ne, range_km)
     free = sel & (state2d == 1)
     if free.any():
         # edges in the face colour close the hairline gaps anti-aliasing leaves between cells
-        ax.bar(
-            bearing[free],
-            cell_km,
-            width=width[free],
-            bottom=rng_km[free] - cell_km / 2,
-            color="white",
-            edgecolor="white",
-            linewidth=0.8,
-        )
+        ax.add_collection(_cell_squares(free, k0, cell_m, aircraft_ne, heading_rad, "white"))
     occ = sel & (p2d > occupied)
     if occ.any():
         colors = plt.get_cmap("Blues")(
             0.35 + 0.65 * np.clip((p2d[occ] - occupied) / (1 - occupied), 0, 1)
         )
-        ax.bar(
-            bearing[occ],
-            cell_km,
-            width=width[occ],
-            bottom=rng_km[occ] - cell_km / 2,
-            color=colors,
-            edgecolor=colors,
-            linewidth=0.8,
-            zorder=3,
-        )
+        squares = _cell_squares(occ, k0, cell_m, aircraft_ne, heading_rad, colors)
+        squares.set_zorder(3)
+        ax.add_collection(squares)
     ax.set_ylim(0, range_km)
     ax.set_yticks(np.arange(5, range_km + 0.1, 5))
     ax.set_yticklabels([f"{v:.0f} km" for v in np.arange(5, range_km + 0.1, 5)], fontsize=8)
@@ -120,6 +98,42 @@ def radar_figure(
     fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.08, label="cloud probability")
     ax.set_title(title or "2D cloud occupancy grid (aircraft-fixed, nose up)", fontsize=10)
     return fig
+
+
+def _cells_within(
+    size: int, k0: np.ndarray, cell_m: float, aircraft_ne: np.ndarray, range_km: float
+) -> np.ndarray:
+    """(size, size) bool: the cells whose centre lies within ``range_km`` of the aircraft."""
+    centre = (np.arange(size) + 0.5) * cell_m
+    dn = k0[0] * cell_m + centre[:, None] - aircraft_ne[0]
+    de = k0[1] * cell_m + centre[None, :] - aircraft_ne[1]
+    return np.hypot(dn, de) <= range_km * 1000.0
+
+
+def _cell_squares(
+    cells: np.ndarray,
+    k0: np.ndarray,
+    cell_m: float,
+    aircraft_ne: np.ndarray,
+    heading_rad: float,
+    color: object,
+) -> PolyCollection:
+    """The selected cells as one collection of squares in polar (bearing, km) coordinates.
+
+    A polar axis maps range linearly, so a grid cell is a square of constant size on the
+    display, turned by its bearing: its four corners, joined by straight lines (the polar
+    transform does not bend a collection's paths, and a corner's angle counts modulo 2 pi),
+    draw it exactly. One collection draws the
+    thousands of cells of a grid in a fraction of the time one bar patch per cell takes.
+    """
+    ii, jj = np.nonzero(cells)
+    corners_n = (k0[0] + ii[:, None] + np.array([0, 0, 1, 1])) * cell_m - aircraft_ne[0]
+    corners_e = (k0[1] + jj[:, None] + np.array([0, 1, 1, 0])) * cell_m - aircraft_ne[1]
+    bearing = np.arctan2(corners_e, corners_n) - heading_rad
+    rng_km = np.hypot(corners_n, corners_e) / 1000.0
+    return PolyCollection(
+        np.stack([bearing, rng_km], axis=-1), facecolors=color, edgecolors=color, linewidths=0.8
+    )
 
 
 def features_figure(rows: Sequence[Mapping[str, float]]) -> Figure:

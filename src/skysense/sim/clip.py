@@ -188,6 +188,12 @@ def _sim_block(s: Scenario, frames: int) -> dict:
     return sim
 
 
+def frame_seconds(size: tuple[int, int]) -> float:
+    """About how long one clip frame of ``size`` (w, h) takes to render in one process: 0.02 s
+    and 0.7 us per pixel on this project's 2-core machine (sets how many workers pay off)."""
+    return 0.02 + 0.7e-6 * size[0] * size[1]
+
+
 def render_clip(
     scenario: Scenario,
     out: str | Path,
@@ -218,6 +224,7 @@ def render_clip(
                 (scenario, str(tmp)),
                 progress,
                 "render clip",
+                work_s=len(jobs) * frame_seconds(scenario.size),
             )
         )
         if scenario.end_distance_m is None:

@@ -213,6 +213,12 @@ def split_indices(n: int, val_frac: float, seed: int) -> list[str]:
     return splits
 
 
+def still_seconds(size: tuple[int, int]) -> float:
+    """About how long one still of ``size`` (w, h) takes to render in one process: 0.1 s and
+    2.6 us per pixel on this project's 2-core machine (sets how many workers pay off)."""
+    return 0.1 + 2.6e-6 * size[0] * size[1]
+
+
 def render_dataset(
     out: str | Path,
     n: int,
@@ -270,6 +276,7 @@ def render_dataset(
                 (str(tmp), seed, tuple(size), channels),
                 progress,
                 "render dataset",
+                work_s=n * still_seconds(size),
             )
         )
         write_dataset_yaml(tmp, list(CLASS_NAMES), channels=channels)

@@ -56,6 +56,21 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+#: seconds a spawned worker takes to start (a fresh interpreter importing NumPy, OpenCV and
+#: the renderer; measured 1 to 1.5 s on this project's 2-core machine): work shorter than this
+#: per worker runs faster in fewer processes
+SPAWN_S = 1.5
+
+
+def workers_for(work_s: float | None, workers: int, n_items: int) -> int:
+    """How many processes to use: at most ``workers`` and ``n_items``, and no more than the
+    estimated single-process seconds ``work_s`` pay for at ``SPAWN_S`` each (None: no cap)."""
+    n = min(workers, max(1, n_items))
+    if work_s is not None:
+        n = min(n, max(1, int(work_s / SPAWN_S)))
+    return n
+
+
 def parallel_map(
     fn: Callable[[Any], Any],
     items: Sequence[Any],
@@ -64,18 +79,21 @@ def parallel_map(
     initargs: tuple = (),
     progress: Progress | None = None,
     desc: str = "",
+    work_s: float | None = None,
 ) -> Iterator[Any]:
     """``map(fn, items)`` in order, in ``workers`` processes (1: in this process).
 
     Workers are started with "spawn" so they never inherit a progress bar's thread or other
     state; results come back in the order of ``items``, so outputs never depend on timing.
+    ``work_s``, the caller's estimate of the whole job's seconds in one process, keeps small
+    jobs from paying more in worker start-up than they save (``workers_for``).
     """
     if _MAPPERS:  # another engine (use_mapper); ``workers`` is then the engine's business
         it = _MAPPERS[-1](fn, items, initializer, initargs)
         yield from (progress(it, len(items), desc) if progress else it)
         return
-    n = default_workers() if workers is None else max(1, int(workers))
-    n = min(n, max(1, len(items)))
+    n = workers_for(work_s, default_workers() if workers is None else max(1, int(workers)),
+                    len(items))
     if n == 1:
         limiter = limit_blas_threads()
         try:

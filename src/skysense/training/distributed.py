@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 import torch
 import torch.distributed as dist
 
+from skysense.core.errors import SkysenseError
+
 
 @dataclass(frozen=True)
 class DistInfo:
@@ -60,6 +62,35 @@ def any_true(flag: bool, info: DistInfo) -> bool:
     t = torch.tensor([1.0 if flag else 0.0], device=info.device)
     dist.all_reduce(t, op=dist.ReduceOp.MAX)
     return bool(t.item() > 0)
+
+
+def weights_digest(module: torch.nn.Module) -> torch.Tensor:
+    """(2,) float64: the sum and the sum of squares of every parameter, a cheap fingerprint
+    of the weights (buffers such as BatchNorm's running statistics are left out: DDP
+    broadcasts them from rank 0 at each forward, so after the last step they may differ)."""
+    total = torch.zeros(2, dtype=torch.float64)
+    with torch.no_grad():
+        for p in module.parameters():
+            q = p.detach().to("cpu", torch.float64)
+            total += torch.stack([q.sum(), (q * q).sum()])
+    return total
+
+
+def check_in_sync(module: torch.nn.Module, info: DistInfo, epoch: int) -> None:
+    """Raise unless every process holds the same weights (no-op alone).
+
+    DDP keeps the ranks in step only while every gradient is all-reduced; a parameter outside
+    the graph on one rank, or a rank that skipped a step, lets them drift apart silently, and
+    rank 0's checkpoint would then be one of several models. One all_gather per epoch.
+    """
+    if not info.distributed:
+        return
+    mine = weights_digest(module).to(info.device)
+    every = [torch.zeros_like(mine) for _ in range(info.world)]
+    dist.all_gather(every, mine)
+    if any(not torch.equal(d, every[0]) for d in every[1:]):
+        sums = ", ".join(f"rank {r}: {d[0].item():.9g}" for r, d in enumerate(every))
+        raise SkysenseError(f"the processes' weights differ after epoch {epoch + 1} ({sums})")
 
 
 def broadcast_object(obj: object, info: DistInfo) -> object:

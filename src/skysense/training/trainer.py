@@ -162,10 +162,13 @@ def train(
         t0 = time.monotonic()
         losses, images = _train_epoch(s, epoch, show_progress)
         train_s = time.monotonic() - t0
+        dd.check_in_sync(s.model, info, epoch)
         if info.main:
             pairs = _end_epoch(s, epoch, losses, images * info.world, train_s, t0)
         dd.barrier(info)
-        if cfg.time_budget_min > 0 and time.monotonic() - t_start > cfg.time_budget_min * 60:
+        # every process stops together: each one's own clock could end it an epoch apart
+        spent = time.monotonic() - t_start > cfg.time_budget_min * 60
+        if cfg.time_budget_min > 0 and dd.any_true(spent, info):
             break
     if info.main and s.history:
         write_plots(run, dict(enumerate(s.data.names)), pairs)
