@@ -164,3 +164,20 @@ def test_a_refused_octomap_write_raises_and_keeps_the_old_files(tmp_path: Path, 
         write_octomap(np.array([[1, 2, 3]]), np.array([0.8]), 300.0, str(bt), str(ot))
     assert (bt.read_bytes(), ot.read_bytes()) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g.bt", "g.ot"]
+
+
+def test_unique_rows_packs_keys_and_keeps_numpys_order() -> None:
+    from skysense.inference.grid import unique_rows
+
+    keys = np.array([[1, -2, 0], [0, 5, 5], [1, -2, 0], [-3, 0, 1]])
+    rows, where = unique_rows(keys)
+    assert rows.tolist() == [[-3, 0, 1], [0, 5, 5], [1, -2, 0]]  # lexicographic
+    assert where.tolist() == [2, 1, 2, 0]
+    rng = np.random.default_rng(4)
+    for dims in (2, 3):
+        k = rng.integers(-60, 60, (5000, dims))
+        k[0, 0] = 1 << 40  # beyond the packable range: NumPy's own unique, same answer
+        for sample in (k, k[1:]):
+            ref, inv = np.unique(sample, axis=0, return_inverse=True)
+            got, where = unique_rows(sample)
+            assert np.array_equal(got, ref) and np.array_equal(where, inv.reshape(-1))

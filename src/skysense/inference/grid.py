@@ -60,6 +60,30 @@ def check_grid_budget(
     )
 
 
+#: cell indices within +-2**20 of the origin (+-315,000 km at 300 m) pack into one int64
+_PACK_BITS = 21
+_PACK_OFFSET = 1 << (_PACK_BITS - 1)
+
+
+def unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(keys, axis=0, return_inverse=True)`` for (N, 2 or 3) int64 cell keys,
+    the same rows in the same (lexicographic) order, several times faster.
+
+    NumPy's row-wise unique sorts a structured view; here each row is packed into one int64
+    (21 bits per index, offset to be non-negative, so the order of the packed numbers is the
+    rows' lexicographic order) and a plain 1-D unique does the work. Keys beyond the packable
+    range fall back to NumPy's. Returns (M, D) rows and the (N,) index of each key's row.
+    """
+    k = np.asarray(keys, np.int64)
+    if len(k) == 0 or k.min() < -_PACK_OFFSET or k.max() >= _PACK_OFFSET:
+        uniq, inverse = np.unique(k.reshape(-1, k.shape[1]), axis=0, return_inverse=True)
+        return uniq, inverse.reshape(-1)
+    packed = np.zeros(len(k), np.int64)
+    for col in range(k.shape[1]):
+        packed = (packed << _PACK_BITS) | (k[:, col] + _PACK_OFFSET)
+    _, first, inverse = np.unique(packed, return_index=True, return_inverse=True)
+    return k[first], inverse.reshape(-1)
+
 class OccupancyGrid:
     """A sparse 2D (north, east) or 3D (north, east, down) occupancy grid.
 
@@ -112,19 +136,15 @@ class OccupancyGrid:
         pts = np.asarray(points, float).reshape(
             -1, np.asarray(points).shape[-1] if np.size(points) else self.dims
         )
-        if len(pts) and weights is not None:
-            hit_keys, where = np.unique(self.key_of(pts), axis=0, return_inverse=True)
-            counts = np.bincount(where.reshape(-1), weights=np.asarray(weights, float),
-                                 minlength=len(hit_keys))
-        elif len(pts):
-            hit_keys, counts = np.unique(self.key_of(pts), axis=0, return_counts=True)
+        if len(pts):
+            hit_keys, where = unique_rows(self.key_of(pts))
+            w = None if weights is None else np.asarray(weights, float)
+            counts = np.bincount(where, weights=w, minlength=len(hit_keys))
         else:
             hit_keys, counts = np.zeros((0, self.dims), np.int64), np.zeros(0, np.int64)
         p_new = np.minimum(counts / cfg.full_evidence_points, 1.0)
         # Join stored and hit cells: index of every hit key among the stored ones (or new).
-        all_keys = np.concatenate([self.keys, hit_keys])
-        uniq, inverse = np.unique(all_keys, axis=0, return_inverse=True)
-        inverse = inverse.reshape(-1)
+        uniq, inverse = unique_rows(np.concatenate([self.keys, hit_keys]))
         p_old = np.zeros(len(uniq))
         p_old[inverse[: len(self.keys)]] = self.p
         hit = np.zeros(len(uniq), bool)
