@@ -96,3 +96,13 @@ def test_a_spread_point_that_many_agree_on_outweighs_a_stray_one() -> None:
     plain = OccupancyGrid(cfg, 3)
     plain.update(pts)
     assert plain.p[plain.keys[:, 0] == 5] == pytest.approx([0.2])
+
+
+def test_in_cell_weight_is_the_chance_the_range_lies_in_the_cell() -> None:
+    from skysense.inference.ray_spread import in_cell_weights
+
+    # sigma 0.1 at 1 km: 100 m, erf(300 / (2 sqrt 2 x 100)) = erf(1.06066) = 0.86639;
+    # at 10 km: 1000 m, erf(0.106066) = 0.11924; sigma 0: whole
+    pts = np.array([[1000.0, 0.0, 0.0], [0.0, 10000.0, 0.0], [500.0, 0.0, 0.0]])
+    w = in_cell_weights(pts, np.zeros(3), np.array([0.1, 0.1, 0.0]), 300.0)
+    assert w == pytest.approx([0.86639, 0.11924, 1.0], abs=1e-5)

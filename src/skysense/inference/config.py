@@ -167,11 +167,14 @@ class GridConfig:
     #: aircraft (horizontally) too: the grid's memory stays bounded over a long flight.
     min_p: Annotated[float, Interval(ge=0, lt=1)] = 1e-3
     #: the inverse sensor model (``inference.ray_spread``): a cloud surface assumed to slide
-    #: up to this many m/s under its features; each point's evidence is spread along its ray
-    #: with a relative range sigma of ``range_spread_ms / cross_speed`` (at most
-    #: ``range_spread_max_sigma``). 0: off, every point counts in its one cell (the paper).
+    #: up to this many m/s under its features gives each point a relative range sigma of
+    #: ``range_spread_ms / cross_speed`` (at most ``range_spread_max_sigma``). 0: off, every
+    #: point counts whole in its one cell (the paper).
     range_spread_ms: Annotated[float, Ge(0)] = 0.0
     range_spread_max_sigma: Annotated[float, Interval(gt=0, le=0.45)] = 0.3
+    #: what the sigma does: "spread" each point's evidence along its ray as a Gaussian, or
+    #: "weight" it, in its own cell, by the chance that its true range lies within the cell
+    range_spread_mode: Annotated[str, OneOf("spread", "weight")] = "spread"
     extent_m: Annotated[float, Gt(0)] = 30000.0
 
 

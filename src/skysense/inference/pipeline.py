@@ -41,7 +41,7 @@ from skysense.inference.grid import (
 from skysense.inference.mask_memory import MaskMemory
 from skysense.inference.plausibility import check_points
 from skysense.inference.range_smoothing import median_range
-from skysense.inference.ray_spread import range_sigma, spread_along_rays
+from skysense.inference.ray_spread import in_cell_weights, range_sigma, spread_along_rays
 from skysense.inference.result import Segmentation
 from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks, stack_last
 from skysense.inference.triangulation import (
@@ -375,7 +375,9 @@ class Pipeline:
         ``grid.range_spread_ms`` each point's evidence spread along its ray (``ray_spread``)."""
         g = self.config.grid
         weights = None
-        if sigma.any():
+        if sigma.any() and g.range_spread_mode == "weight":
+            weights = in_cell_weights(points, pose.C, sigma, g.cell_m)
+        elif sigma.any():
             points, weights = spread_along_rays(points, pose.C, sigma, g.cell_m / 2)
         d3 = d2 = None
         if g.decay_visible_only:

@@ -15,6 +15,8 @@ takes exact end points and marks the rays free); written here, a few lines of Nu
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from skysense.core.checks import check_shape
@@ -82,3 +84,27 @@ def spread_along_rays(
     unit = ray[owner] / np.maximum(rng[owner], 1e-12)[:, None]
     samples = pts[owner] + offset[:, None] * unit
     return samples, w
+
+
+def in_cell_weights(
+    points: np.ndarray, centres: np.ndarray, sigma: np.ndarray, cell_m: float
+) -> np.ndarray:
+    """(N,) the chance that each point's true range lies within half a cell of its estimate:
+    ``erf(cell_m / (2 sqrt(2) sigma r))`` for a Gaussian range error of ``sigma * r`` metres at
+    range ``r``; 1 where ``sigma`` is 0. The soft form of a gate on the cross speed: a point
+    keeps its cell but counts only as much as it is likely to belong there.
+
+    Args:
+        points: (N, 3) NED points, metres; centres: (N, 3) or (3,) their camera centres.
+        sigma: (N,) relative range sigmas (``range_sigma``); cell_m: the grid's cell size.
+    """
+    pts = check_shape(np.asarray(points, np.float64), ["N", 3], "points")
+    sig = check_shape(np.asarray(sigma, np.float64), [len(pts)], "sigma")
+    rng = np.linalg.norm(pts - np.broadcast_to(np.asarray(centres, np.float64), pts.shape),
+                         axis=1)
+    s_m = sig * rng
+    out = np.ones(len(pts))
+    vague = s_m > 0
+    erf = np.vectorize(math.erf, otypes=[float])
+    out[vague] = erf(cell_m / (2.0 * math.sqrt(2.0) * s_m[vague]))
+    return out
