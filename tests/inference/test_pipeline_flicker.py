@@ -2,7 +2,7 @@
 ``filters.mask_hold_frames`` the tracks and the grid survive it; without, they do not.
 
 The clip is test_pipeline_synthetic.py's world-fixed clouds, approached from 9 km to 3 km
-(201 m per frame at 1 fps, so at the 200 m baseline every frame is a sample frame). The
+(300 m per frame at 1 fps, so at the 200 m baseline every frame is a sample frame). The
 "segmenter" returns the clip's true mask for each frame (looked up by the frame's pixels);
 the flickering wrapper withholds it (an empty mask) in sample frames 2, 5, 8, …
 """
@@ -64,7 +64,7 @@ class Withholding:
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[dict]]:
     """iterations of default.yaml with the hold on and off, clean and withheld."""
     root = tmp_path_factory.mktemp("flicker")
-    clip_dir = make_clip(root / "clip", frames=31, speed_ms=201.0, fps=1.0)
+    clip_dir = make_clip(root / "clip", frames=21, speed_ms=300.0, fps=1.0)
     clip, truth = read_clip(clip_dir), TruthSegmenter(clip_dir)
     out = {}
     for name, hold, seg in (
@@ -98,7 +98,7 @@ def inside_share(rows: list[dict]) -> float:
 
 def test_the_clip_spans_the_range_bins(runs: dict[str, list[dict]]) -> None:
     clean = occupied_per_km(runs["clean_on"])
-    assert len(runs["clean_on"]) == 31
+    assert len(runs["clean_on"]) == 21
     assert sum(1 for v in clean.values() if v > 0) >= 5, clean  # 3 … 8 km hold cells
 
 
