@@ -36,18 +36,18 @@ import os
 import re
 import shutil
 import signal
-import struct
 import subprocess
 import sys
 import tempfile
 import time
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
 import yaml
+
+from skysense.testing import edited_bag, image_bag, zero_png
 
 ROOT = Path(__file__).resolve().parents[1]
 RSS_LIMIT_MB = 1500.0
@@ -93,79 +93,6 @@ class Case:
 # inputs
 
 
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-
-
-def zero_png(width: int, height: int) -> bytes:
-    """A valid RGB PNG of zeros without building its pixels (as tests/core/test_memory_limits.py:
-    one raw-deflate block of zero rows repeated, sync-flushed, then the Adler-32 of zeros)."""
-    row = 1 + 3 * width
-    per = max(1, (1 << 20) // row)
-    full, rest = divmod(height, per)
-
-    def block(rows: int) -> bytes:
-        c = zlib.compressobj(9, zlib.DEFLATED, -15)
-        return c.compress(bytes(row * rows)) + c.flush(zlib.Z_SYNC_FLUSH) if rows else b""
-
-    adler = (((row * height) % 65521) << 16) | 1
-    idat = b"\x78\xda" + block(per) * full + block(rest) + b"\x03\x00" + struct.pack(">I", adler)
-    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", idat)
-            + _chunk(b"IEND", b""))
-
-
-def big_png_bag(path: Path, big: bytes) -> Path:
-    """A ROS 2 bag (written by rosbags) whose third CompressedImage is the 30000x30000 PNG;
-    fix, IMU and camera info are there, so that image is the only problem."""
-    from rosbags.rosbag2 import Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.LATEST)
-    t = ts.types
-    t0 = 1_700_000_000 * 10**9
-
-    def hdr(ns: int):
-        stamp = t["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
-        return t["std_msgs/msg/Header"](stamp=stamp, frame_id="x")
-
-    k = np.array([40.0, 0, 16, 0, 40, 12, 0, 0, 1])
-    v3 = t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
-    roi = t["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0,
-                                                do_rectify=False)
-    info = t["sensor_msgs/msg/CameraInfo"](
-        header=hdr(t0), height=24, width=32, distortion_model="plumb_bob", d=np.zeros(5), k=k,
-        r=np.eye(3).reshape(-1), p=np.hstack([k.reshape(3, 3), np.zeros((3, 1))]).reshape(-1),
-        binning_x=0, binning_y=0, roi=roi)
-    msgs = [("/camera/camera_info", "sensor_msgs/msg/CameraInfo", t0, info)]
-    for i in range(-1, 12):
-        ns = t0 + i * 5 * 10**7
-        msgs.append(("/ins/fix", "sensor_msgs/msg/NavSatFix", ns, t["sensor_msgs/msg/NavSatFix"](
-            header=hdr(ns), status=t["sensor_msgs/msg/NavSatStatus"](status=0, service=1),
-            latitude=47.9 + 1e-5 * i, longitude=11.6, altitude=1500.0,
-            position_covariance=np.zeros(9), position_covariance_type=0)))
-        msgs.append(("/ins/imu", "sensor_msgs/msg/Imu", ns, t["sensor_msgs/msg/Imu"](
-            header=hdr(ns), orientation=t["geometry_msgs/msg/Quaternion"](
-                x=0.0, y=0.0, z=0.7071068, w=0.7071068),
-            orientation_covariance=np.zeros(9), angular_velocity=v3,
-            angular_velocity_covariance=np.zeros(9), linear_acceleration=v3,
-            linear_acceleration_covariance=np.zeros(9))))
-    small = zero_png(32, 24)
-    for i in range(4):
-        ns = t0 + i * 10**8
-        data = np.frombuffer(big if i == 2 else small, np.uint8)
-        msgs.append(("/cam/compressed", "sensor_msgs/msg/CompressedImage", ns + 1000,
-                     t["sensor_msgs/msg/CompressedImage"](header=hdr(ns), format="png",
-                                                           data=data)))
-    with Writer(path, version=9) as w:
-        conns = {}
-        for topic, kind, ns, msg in sorted(msgs, key=lambda m: m[2]):
-            if topic not in conns:
-                conns[topic] = w.add_connection(topic, kind, typestore=ts)
-            w.write(conns[topic], ns, ts.serialize_cdr(msg, kind))
-    return path
-
-
 def huge_input_model(path: Path) -> Path:
     """An ONNX model of two constants whose input is declared 1x3x65536x65536 (as the test)."""
     import onnx
@@ -185,19 +112,6 @@ def huge_input_model(path: Path) -> Path:
     model.ir_version = 8
     onnx.save(model, str(path))
     return path
-
-
-def edited_bag(src: Path, dst: Path, change) -> Path:
-    """A copy of an exported bag whose metadata.yaml's skysense block went through ``change``."""
-    shutil.copytree(src, dst)
-    path = dst / "metadata.yaml"
-    doc = yaml.safe_load(path.read_text())
-    info = doc["rosbag2_bagfile_information"]
-    block = yaml.safe_load(info["custom_data"]["skysense"])
-    change(block)
-    info["custom_data"]["skysense"] = yaml.safe_dump(block, sort_keys=False)
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    return dst
 
 
 def build(main, w: Path) -> dict[str, Path]:
@@ -337,7 +251,8 @@ def cases(main, w: Path, p: dict[str, Path], stack: contextlib.ExitStack) -> lis
 
     # -- memory (5) --
     mem = "memory"
-    bigbag = big_png_bag(w / "bigbag", big)
+    small = zero_png(32, 24)
+    bigbag = image_bag(w / "bigbag", [small, small, big, small])
     bigclip = w / "bigclip"
     shutil.copytree(clip, bigclip)
     (bigclip / "frames" / "000001.png").write_bytes(big)

@@ -6,9 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-import yaml
 
 from skysense.cli import main
+from skysense.testing import edited_bag
 
 ROWS = [
     {"frame": i, "t": 0.1 * i, "lat": 47.95 + 1e-5 * i, "lon": 11.6, "alt": 1500.0,
@@ -23,21 +23,6 @@ def exported(tmp_path: Path, make_clip) -> Path:
     clip = make_clip(tmp_path / "src" / "clip", ROWS, lever=(0.5, 0.0, -0.2))
     assert main(["data", "export-bag", str(clip), "--out", str(tmp_path / "src" / "bag")]) == 0
     return tmp_path / "src" / "bag"
-
-
-def _edited(src: Path, dst: Path, change) -> Path:
-    """A copy of the bag whose metadata.yaml's skysense block went through ``change``."""
-    import shutil
-
-    shutil.copytree(src, dst)
-    path = dst / "metadata.yaml"
-    doc = yaml.safe_load(path.read_text())
-    info = doc["rosbag2_bagfile_information"]
-    block = yaml.safe_load(info["custom_data"]["skysense"])
-    change(block)
-    info["custom_data"]["skysense"] = yaml.safe_dump(block, sort_keys=False)
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    return dst
 
 
 def _import(bag: Path, out: Path, capsys) -> tuple[int, str]:
@@ -67,7 +52,7 @@ def test_the_exported_bag_imports(exported: Path, tmp_path: Path, capsys) -> Non
 def test_a_bad_metadata_value_is_one_line_naming_the_key(
     exported: Path, tmp_path: Path, capsys, change, expected
 ) -> None:
-    bag = _edited(exported, tmp_path / "bag", change)
+    bag = edited_bag(exported, tmp_path / "bag", change)
     rc, err = _import(bag, tmp_path / "clip", capsys)
     assert rc == 1 and err == f"error: {bag / 'metadata.yaml'}: {expected}"
     assert not (tmp_path / "clip").exists()

@@ -3,8 +3,9 @@
 A 30000x30000 PNG of one colour is 2.6 MB on disk and 2.7 GB decoded; a model may declare a
 65536x65536 input; ``grid.cell_m: 0.01`` asks for a 4000001x4000001 window. Each is refused
 from its header or shape with the figure, before anything that size exists. The PNGs here are
-written by hand (``zero_png``: one deflate block of zero rows repeated, so building one costs
-milliseconds and no pixel buffer), and they are valid: without the checks they would decode.
+written without their pixels (``skysense.testing.zero_png``: one deflate block of zero rows
+repeated, so building one costs milliseconds and no pixel buffer), and they are valid: without
+the checks they would decode.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import re
 import struct
 import subprocess
 import sys
-import zlib
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -35,38 +35,13 @@ from skysense.core.limits import (
     megapixels,
 )
 from skysense.formats.images import image_size_from_header, read_image, read_mask
+from skysense.testing import image_bag, zero_png
 
 ASSETS = Path(__file__).resolve().parents[2] / "src" / "skysense" / "assets"
 SHIPPED = ASSETS / "skysense-cloud.onnx"
 BIG = "30000x30000 = 900 MP is over the 100 MP limit (SKYSENSE_MAX_PIXELS"
 BIG_RE = re.escape(BIG)
 RSS_LIMIT_MB = 1536
-
-
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-
-
-def zero_png(width: int, height: int, colour: int = 2) -> bytes:
-    """A valid 8-bit PNG of zeros (colour 2: RGB, 0: grey) without building its pixels.
-
-    Hand-written: the IDAT stream is one raw-deflate block of whole zero rows, ended with a
-    sync flush so it can be repeated (its back-references stay inside it), then the rest rows,
-    an empty final block and the Adler-32 of all-zero data (A = 1, B = length mod 65521).
-    """
-    row = 1 + width * (3 if colour == 2 else 1)  # filter byte + samples
-    per = max(1, (1 << 20) // row)
-    full, rest = divmod(height, per)
-
-    def block(rows: int) -> bytes:
-        c = zlib.compressobj(9, zlib.DEFLATED, -15)
-        return c.compress(bytes(row * rows)) + c.flush(zlib.Z_SYNC_FLUSH) if rows else b""
-
-    adler = (((row * height) % 65521) << 16) | 1
-    idat = b"\x78\xda" + block(per) * full + block(rest) + b"\x03\x00" + struct.pack(">I", adler)
-    ihdr = struct.pack(">IIBBBBB", width, height, 8, colour, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", idat)
-            + _chunk(b"IEND", b""))
 
 
 @pytest.fixture(scope="module")
@@ -272,52 +247,8 @@ def _write_cases(tmp: Path, big: bytes, tiny_clip) -> tuple[list, dict]:
 def _bag_case(tmp: Path, big: bytes) -> tuple[list, dict]:
     """A ROS 2 bag (rosbags writes it) whose third CompressedImage is the 30000x30000 PNG; fix,
     IMU and camera info are there, so that image is the only problem."""
-    from rosbags.rosbag2 import Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.LATEST)
-    t = ts.types
-    t0 = 1_700_000_000 * 10**9
-
-    def hdr(ns: int):
-        stamp = t["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
-        return t["std_msgs/msg/Header"](stamp=stamp, frame_id="x")
-
-    k = np.array([40.0, 0, 16, 0, 40, 12, 0, 0, 1])
-    v3, q = t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0), [0.0, 0.0, 0.7071068, 0.7071068]
-    roi = t["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0,
-                                                do_rectify=False)
     small = zero_png(32, 24)
-    info = t["sensor_msgs/msg/CameraInfo"](
-        header=hdr(t0), height=24, width=32, distortion_model="plumb_bob", d=np.zeros(5), k=k,
-        r=np.eye(3).reshape(-1), p=np.hstack([k.reshape(3, 3), np.zeros((3, 1))]).reshape(-1),
-        binning_x=0, binning_y=0, roi=roi)
-    msgs = [("/camera/camera_info", "sensor_msgs/msg/CameraInfo", t0, info)]
-    for i in range(-1, 12):
-        ns = t0 + i * 5 * 10**7
-        msgs.append(("/ins/fix", "sensor_msgs/msg/NavSatFix", ns, t["sensor_msgs/msg/NavSatFix"](
-            header=hdr(ns), status=t["sensor_msgs/msg/NavSatStatus"](status=0, service=1),
-            latitude=47.9 + 1e-5 * i, longitude=11.6, altitude=1500.0,
-            position_covariance=np.zeros(9), position_covariance_type=0)))
-        msgs.append(("/ins/imu", "sensor_msgs/msg/Imu", ns, t["sensor_msgs/msg/Imu"](
-            header=hdr(ns), orientation=t["geometry_msgs/msg/Quaternion"](
-                x=q[0], y=q[1], z=q[2], w=q[3]),
-            orientation_covariance=np.zeros(9), angular_velocity=v3,
-            angular_velocity_covariance=np.zeros(9), linear_acceleration=v3,
-            linear_acceleration_covariance=np.zeros(9))))
-    for i in range(4):
-        ns = t0 + i * 10**8
-        data = np.frombuffer(big if i == 2 else small, np.uint8)
-        msgs.append(("/cam/compressed", "sensor_msgs/msg/CompressedImage", ns + 1000,
-                     t["sensor_msgs/msg/CompressedImage"](header=hdr(ns), format="png",
-                                                           data=data)))
-    bag = tmp / "flight"
-    with Writer(bag, version=9) as w:
-        conns = {}
-        for topic, kind, ns, msg in sorted(msgs, key=lambda m: m[2]):
-            if topic not in conns:
-                conns[topic] = w.add_connection(topic, kind, typestore=ts)
-            w.write(conns[topic], ns, ts.serialize_cdr(msg, kind))
+    bag = image_bag(tmp / "flight", [small, small, big, small])
     args = ["data", "import-bag", str(bag), "--out", str(tmp / "c"),
             "--image-topic", "/cam/compressed", "--fixed-gimbal", "0,0,0"]
     return [("import-bag", args)], {
