@@ -16,7 +16,9 @@ the same clips with the heading swinging in coordinated turns (``sim.trajectory`
 manoeuvre that tells a slide from a range.
 
 Clips are reused from ``OUT/clips``; each 70 kt clip at 2.5 fps is about 1,050 frames (about
-4 minutes on 2 cores). Runs go ``--workers`` at a time with ``--threads`` each.
+4 minutes on 2 cores). Runs go ``--workers`` at a time with ``--threads`` each. ``--seeds``
+renders each level once per scenario seed and adds a table over the seeds: at 70 kt one clip's
+worst bin and wind error are one draw (the worst bin moved by 20 points from seed 0 to seed 1).
 
 Examples:
     python benchmarks/bench_evolution.py --out bench-out/evo
@@ -25,6 +27,7 @@ Examples:
     python benchmarks/bench_evolution.py --out bench-out/evo \
         --variant "flight-drift:triangulation.surface_drift_ms=1.0"
     python benchmarks/bench_evolution.py --levels 0.3 --weave 10,60 --out bench-out/evo-weave
+    python benchmarks/bench_evolution.py --levels 0,0.3 --seeds 0,1,2 --out bench-out/evo-seeds
 """
 
 from __future__ import annotations
@@ -50,13 +53,17 @@ from bench_pipeline import FLIGHT_SCENARIO, SKYSENSE, _f, render_scenario
 
 def render(
     out: Path, speed_kt: float, level: float, fps: float, workers: int,
-    weave: tuple[float, float] | None = None,
+    weave: tuple[float, float] | None = None, seed: int = 0,
 ) -> Path:
     """Render (or reuse) the flight-like clip with ``evolution: level`` (and a ``weave``:
-    amplitude in degrees, period in seconds)."""
+    amplitude in degrees, period in seconds), drawn with the scenario's ``seed`` (0 is the
+    scenario's own; other seeds draw other clouds, gusts and INS errors)."""
     tag = f"_weave{weave[0]:g}x{weave[1]:g}" if weave else ""
+    tag += f"_seed{seed}" if seed else ""
     scen = yaml.safe_load(FLIGHT_SCENARIO.read_text())
     scen["evolution"] = level
+    if seed:
+        scen["seed"] = seed
     scen["name"] = f"{scen['name']}-evo{level:g}{tag}"
     if weave:
         scen["weave"] = {"amplitude_deg": weave[0], "period_s": weave[1]}
@@ -100,10 +107,11 @@ def run_one(clip: Path, config: str, baseline: float, out: Path, threads: int) -
     return run
 
 
-def result(run: Path, level: float, config: str, baseline: float) -> dict:
+def result(run: Path, level: float, config: str, baseline: float, seed: int = 0) -> dict:
     m = read_metrics_json(run / "metrics.json")
     return {
         "evolution": level,
+        "seed": seed,
         "config": Path(config).stem if config.endswith(".yaml") else config,
         "baseline_m": baseline,
         "worst_bin_lt10km": m.get("inside_share_worst_bin_lt10km"),
@@ -125,14 +133,44 @@ def table(rows: list[dict]) -> str:
         "inside < 7 km |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
+    seeded = len({r.get("seed", 0) for r in rows}) > 1
     for r in rows:
         out = (f"{_f(r['outliers_gt1km_of_outside'], pct=True)}; "
                f"{_f(r['outliers_gt1km_of_occupied'], pct=True, digits=2)}")
+        level = f"{r['evolution']:g}" + (f" (seed {r['seed']})" if seeded else "")
         lines.append(
-            f"| {r['evolution']:g} | {r['config']} | {r['baseline_m']:.0f} m | "
+            f"| {level} | {r['config']} | {r['baseline_m']:.0f} m | "
             f"{_f(r['worst_bin_lt10km'], pct=True)} | {_f(r['first_inside_m'], 1e-3)} | {out} | "
             f"{_f(r['wind_error_at_8km_ms'], digits=2)} | "
             f"{_f(r['wind_rms_5_11km_ms'], digits=2)} | {_f(r['inside_lt7km'], pct=True)} |"
+        )
+    return "\n".join(lines)
+
+
+def seed_summary(rows: list[dict]) -> str:
+    """Each (evolution, config, baseline) over its seeds: the mean and the lowest worst bin,
+    the mean first inside cell and the mean wind rms (one clip is one draw of clouds, gusts
+    and INS errors; at 70 kt the worst bin moved by 20 points from one seed to the next)."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["evolution"], r["config"], r["baseline_m"]), []).append(r)
+
+    def mean(vals: list) -> float | None:
+        vals = [v for v in vals if v is not None]
+        return sum(vals) / len(vals) if vals else None
+
+    lines = [
+        "| evolution | config | baseline | seeds | worst 1 km bin < 10 km, mean (lowest) | "
+        "first inside km, mean | wind rms 5-11 km, mean |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for (lv, c, b), rs in groups.items():
+        worst = [r["worst_bin_lt10km"] for r in rs if r["worst_bin_lt10km"] is not None]
+        low = min(worst) if worst else None
+        lines.append(
+            f"| {lv:g} | {c} | {b:.0f} m | {len(rs)} | {_f(mean(worst), pct=True)} "
+            f"({_f(low, pct=True)}) | {_f(mean([r['first_inside_m'] for r in rs]), 1e-3)} | "
+            f"{_f(mean([r['wind_rms_5_11km_ms'] for r in rs]), digits=2)} |"
         )
     return "\n".join(lines)
 
@@ -149,6 +187,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="also run default.yaml with these settings (repeatable)")
     ap.add_argument("--weave", default=None, metavar="DEG,S",
                     help="fly a weave: heading amplitude (deg) and period (s); default straight")
+    ap.add_argument("--seeds", default="0",
+                    help="scenario seeds: each renders its own clips (0: the scenario's own)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args(argv)
@@ -156,18 +196,21 @@ def main(argv: list[str] | None = None) -> int:
     baselines = [float(b) for b in args.baselines.split(",")]
     configs = args.configs.split(",") + [variant_config(args.out, v) for v in args.variant]
     weave = tuple(float(v) for v in args.weave.split(",")) if args.weave else None
-    clips = {lv: render(args.out, args.speed_kt, lv, args.fps, args.workers, weave)
-             for lv in levels}
-    jobs = [(lv, c, b) for lv in levels for c in configs for b in baselines]
+    seeds = [int(v) for v in args.seeds.split(",")]
+    clips = {(lv, sd): render(args.out, args.speed_kt, lv, args.fps, args.workers, weave, sd)
+             for lv in levels for sd in seeds}
+    jobs = [(lv, sd, c, b) for lv in levels for sd in seeds for c in configs for b in baselines]
     with ThreadPoolExecutor(args.workers) as pool:
-        futures = {pool.submit(run_one, clips[lv], c, b, args.out, args.threads): (lv, c, b)
-                   for lv, c, b in jobs}
+        futures = {pool.submit(run_one, clips[(lv, sd)], c, b, args.out, args.threads): job
+                   for job in jobs for lv, sd, c, b in [job]}
         for i, fut in enumerate(as_completed(futures), 1):
-            lv, c, b = futures[fut]
-            print(f"[{i}/{len(jobs)}] evolution {lv:g} {c} {b:.0f} m", flush=True)
+            lv, sd, c, b = futures[fut]
+            print(f"[{i}/{len(jobs)}] evolution {lv:g} seed {sd} {c} {b:.0f} m", flush=True)
         runs = {job: fut.result() for fut, job in futures.items()}
-    rows = [result(runs[(lv, c, b)], lv, c, b) for lv, c, b in jobs]
+    rows = [result(runs[(lv, sd, c, b)], lv, c, b, sd) for lv, sd, c, b in jobs]
     md = table(rows)
+    if len(seeds) > 1:
+        md += "\n\nOver the seeds " + ", ".join(map(str, seeds)) + ":\n\n" + seed_summary(rows)
     path = f"weaving ±{weave[0]:g}° every {weave[1]:g} s" if weave else "straight"
     note = (f"\n\npaper-approach-flightlike at {args.speed_kt:g} kt, {args.fps:g} fps, {path}, "
             "true masks, the wind not given; worst bin over the 1 km bins of nearest-cloud "
