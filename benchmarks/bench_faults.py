@@ -47,7 +47,7 @@ import cv2
 import numpy as np
 import yaml
 
-from skysense.testing import edited_bag, image_bag, zero_png
+from skysense.testing import edited_bag, huge_input_onnx, image_bag, zero_png
 
 ROOT = Path(__file__).resolve().parents[1]
 RSS_LIMIT_MB = 1500.0
@@ -91,27 +91,6 @@ class Case:
 
 # ----------------------------------------------------------------------------------------------
 # inputs
-
-
-def huge_input_model(path: Path) -> Path:
-    """An ONNX model of two constants whose input is declared 1x3x65536x65536 (as the test)."""
-    import onnx
-    from onnx import TensorProto, helper
-
-    def const(name: str, shape: list[int]):
-        value = helper.make_tensor(name + "_v", TensorProto.FLOAT, shape,
-                                   np.zeros(int(np.prod(shape)), np.float32))
-        return helper.make_node("Constant", [], [name], value=value)
-
-    graph = helper.make_graph(
-        [const("output0", [1, 37, 4]), const("output1", [1, 32, 2, 2])], "huge",
-        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, 65536, 65536])],
-        [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [1, 37, 4]),
-         helper.make_tensor_value_info("output1", TensorProto.FLOAT, [1, 32, 2, 2])])
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
-    model.ir_version = 8
-    onnx.save(model, str(path))
-    return path
 
 
 def build(main, w: Path) -> dict[str, Path]:
@@ -265,7 +244,7 @@ def cases(main, w: Path, p: dict[str, Path], stack: contextlib.ExitStack) -> lis
         f.write_bytes(big)
     small = w / "small.png"
     cv2.imwrite(str(small), np.zeros((24, 32, 3), np.uint8))
-    model = huge_input_model(w / "huge.onnx")
+    model = huge_input_onnx(w / "huge.onnx")
     fine = w / "fine.yaml"
     fine.write_text((ROOT / "configs" / "pipeline" / "default.yaml").read_text()
                     .replace("cell_m: 300.0", "cell_m: 0.01"))

@@ -1,6 +1,7 @@
 """Inputs that skysense's tests and benchmarks/bench_faults.py both build (as numpy.testing
 serves numpy's): a PNG of any size made without its pixels, a minimal ROS 2 bag around a few
-compressed images, and a bag whose skysense metadata is edited. Not used by any command.
+compressed images, a bag whose skysense metadata is edited, and an ONNX model that declares a
+huge input. Not used by any command.
 """
 
 from __future__ import annotations
@@ -109,3 +110,26 @@ def edited_bag(src: Path, dst: Path, change: Callable[[dict], object]) -> Path:
     info["custom_data"]["skysense"] = yaml.safe_dump(block, sort_keys=False)
     path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
     return dst
+
+
+def huge_input_onnx(path: Path, side: int = 65536) -> Path:
+    """An ONNX model of two constants (the two outputs of the model contract) whose input is
+    declared 1x3x``side``x``side``: a runtime that allocates its input buffer from the
+    declared shape asks for 1x3x65536x65536 floats = 48 GiB. Needs the ``onnx`` package."""
+    import onnx
+    from onnx import TensorProto, helper
+
+    def const(name: str, shape: list[int]):
+        value = helper.make_tensor(name + "_v", TensorProto.FLOAT, shape,
+                                   np.zeros(int(np.prod(shape)), np.float32))
+        return helper.make_node("Constant", [], [name], value=value)
+
+    graph = helper.make_graph(
+        [const("output0", [1, 37, 4]), const("output1", [1, 32, 2, 2])], "huge",
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, side, side])],
+        [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [1, 37, 4]),
+         helper.make_tensor_value_info("output1", TensorProto.FLOAT, [1, 32, 2, 2])])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    onnx.save(model, str(path))
+    return path

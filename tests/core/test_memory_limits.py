@@ -35,7 +35,7 @@ from skysense.core.limits import (
     megapixels,
 )
 from skysense.formats.images import image_size_from_header, read_image, read_mask
-from skysense.testing import image_bag, zero_png
+from skysense.testing import huge_input_onnx, image_bag, zero_png
 
 ASSETS = Path(__file__).resolve().parents[2] / "src" / "skysense" / "assets"
 SHIPPED = ASSETS / "skysense-cloud.onnx"
@@ -257,23 +257,8 @@ def _bag_case(tmp: Path, big: bytes) -> tuple[list, dict]:
 
 def _huge_model_case(tmp: Path) -> tuple[list, dict]:
     """An ONNX model declaring a 1x3x65536x65536 input (needs the onnx package to write)."""
-    onnx = pytest.importorskip("onnx")
-    from onnx import TensorProto, helper
-
-    def const(name: str, shape: list[int]):
-        value = helper.make_tensor(name + "_v", TensorProto.FLOAT, shape,
-                                   np.zeros(int(np.prod(shape)), np.float32))
-        return helper.make_node("Constant", [], [name], value=value)
-
-    graph = helper.make_graph(
-        [const("output0", [1, 37, 4]), const("output1", [1, 32, 2, 2])], "huge",
-        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, 65536, 65536])],
-        [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [1, 37, 4]),
-         helper.make_tensor_value_info("output1", TensorProto.FLOAT, [1, 32, 2, 2])])
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
-    model.ir_version = 8
-    path = tmp / "huge.onnx"
-    onnx.save(model, str(path))
+    pytest.importorskip("onnx")
+    path = huge_input_onnx(tmp / "huge.onnx")
     cv2.imwrite(str(tmp / "small.png"), np.zeros((24, 32, 3), np.uint8))
     args = ["segment", "--model", str(path), str(tmp / "small.png"), "--out", str(tmp / "s2")]
     # 65536^2 px x 23 B = 92 GiB

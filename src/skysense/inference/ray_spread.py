@@ -28,8 +28,7 @@ def range_sigma(cross_speed: np.ndarray, slide_ms: float, max_sigma: float) -> n
     speed = np.asarray(cross_speed, np.float64)
     if slide_ms <= 0:
         return np.zeros(speed.shape)
-    with np.errstate(divide="ignore"):
-        return np.minimum(slide_ms / np.maximum(speed, 1e-9), max_sigma)
+    return np.minimum(slide_ms / np.maximum(speed, 1e-9), max_sigma)
 
 
 def spread_along_rays(
@@ -103,8 +102,9 @@ def in_cell_weights(
     rng = np.linalg.norm(pts - np.broadcast_to(np.asarray(centres, np.float64), pts.shape),
                          axis=1)
     s_m = sig * rng
+    from scipy.special import erf  # scipy comes with scikit-learn (the pipeline's cKDTree too)
+
     out = np.ones(len(pts))
     vague = s_m > 0
-    erf = np.vectorize(math.erf, otypes=[float])
     out[vague] = erf(cell_m / (2.0 * math.sqrt(2.0) * s_m[vague]))
     return out
