@@ -67,9 +67,19 @@ def test_polygons_and_masks_describe_the_same_clouds(dataset: Path):
     assert labelled >= 6
 
 
-def test_same_seed_same_bytes_any_worker_count(tmp_path: Path, dataset: Path):
+def test_same_seed_same_bytes_any_worker_count(tmp_path: Path, dataset: Path, monkeypatch):
+    from skysense.sim import parallel
+
+    # 10 small stills are too little work to start a worker for (sim.parallel.workers_for):
+    # make workers free, so that two processes really render them
+    monkeypatch.setattr(parallel, "SPAWN_S", 1e-9)
+    spawned = []
+    real_pool = parallel.ProcessPoolExecutor
+    monkeypatch.setattr(parallel, "ProcessPoolExecutor",
+                        lambda n, **kw: spawned.append(n) or real_pool(n, **kw))
     again = tmp_path / "again"
     render_dataset(again, 10, size=(128, 96), seed=4, val_frac=0.3, workers=2)
+    assert spawned == [2]
     assert _digest(again) == _digest(dataset)
     other = tmp_path / "other"
     render_dataset(other, 10, size=(128, 96), seed=5, val_frac=0.3, workers=1)
