@@ -39,13 +39,16 @@ import sys
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from skysense.core.config import to_plain
 from skysense.core.errors import ConfigError
+from skysense.formats.clip import read_clip
 from skysense.formats.run import read_iterations_csv, read_metrics_json
 from skysense.inference.config import load_pipeline_config
-from skysense.metrics.estimation import wind_error_rms
+from skysense.metrics.estimation import FAR, INSIDE, NEAR, points_along_rays, wind_error_rms
+from skysense.metrics.truth import clip_truth_motion
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_pipeline import FLIGHT_SCENARIO, SKYSENSE, _f, render_scenario
@@ -107,7 +110,44 @@ def run_one(clip: Path, config: str, baseline: float, out: Path, threads: int) -
     return run
 
 
-def result(run: Path, level: float, config: str, baseline: float, seed: int = 0) -> dict:
+def ray_split(clip: Path, run: Path, near_m: float = 6000.0, far_m: float = 10000.0) -> dict:
+    """The run's points (samples.npz) on the sample frames whose nearest cloud is ``near_m``
+    to ``far_m`` away, against the truth boxes along their rays (``points_along_rays``):
+    the shares inside, too near and too far, and the median relative error of each side.
+    A point too far mostly still falls inside the cloud's volume, one too near never does:
+    the inside share of cells sees the near side of a range error only."""
+    c = read_clip(clip)
+    if not c.truth:
+        return {}
+    motion = clip_truth_motion(c)
+    lo = np.stack([t.lo for t in c.truth])
+    hi = np.stack([t.hi for t in c.truth])
+    cen = np.stack([np.asarray(t.center_ned) for t in c.truth])
+    s = np.load(run / "samples.npz")
+    off = s["points_offsets"]
+    codes, errs = [np.zeros(0, np.int64)], [np.zeros(0)]
+    for i, t in enumerate(s["t"]):
+        shift, _ = motion.at(float(t))
+        d = np.linalg.norm(cen + shift - s["camera_ned"][i], axis=1).min()
+        if near_m <= d < far_m and off[i + 1] > off[i]:
+            k, e = points_along_rays(s["points"][off[i]:off[i + 1]], s["camera_ned"][i],
+                                     lo + shift, hi + shift)
+            codes.append(k)
+            errs.append(e)
+    k, e = np.concatenate(codes), np.concatenate(errs)
+    if not len(k):
+        return {}
+
+    def med(code: int) -> float | None:
+        return float(np.median(e[k == code])) if (k == code).any() else None
+
+    return {"points_inside": float(np.mean(k == INSIDE)), "points_near": float(np.mean(k == NEAR)),
+            "points_far": float(np.mean(k == FAR)), "near_median": med(NEAR),
+            "far_median": med(FAR)}
+
+
+def result(run: Path, level: float, config: str, baseline: float, seed: int = 0,
+           clip: Path | None = None) -> dict:
     m = read_metrics_json(run / "metrics.json")
     return {
         "evolution": level,
@@ -122,6 +162,7 @@ def result(run: Path, level: float, config: str, baseline: float, seed: int = 0)
         "wind_rms_5_11km_ms": wind_error_rms(read_iterations_csv(run / "iterations.csv")),
         "inside_lt7km": m.get("inside_share_lt7km"),
         "iteration_ms_p95": m.get("iteration_ms_p95"),
+        **(ray_split(clip, run) if clip is not None else {}),
         "run": str(run),
     }
 
@@ -130,8 +171,8 @@ def table(rows: list[dict]) -> str:
     lines = [
         "| evolution | config | baseline | worst 1 km bin < 10 km | first inside km | "
         "outliers > 1 km (of outside; of occupied) | wind error at 8 km | wind rms 5-11 km | "
-        "inside < 7 km |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "inside < 7 km | points 6-10 km: too near (median short); too far (median long) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     seeded = len({r.get("seed", 0) for r in rows}) > 1
     for r in rows:
@@ -142,7 +183,9 @@ def table(rows: list[dict]) -> str:
             f"| {level} | {r['config']} | {r['baseline_m']:.0f} m | "
             f"{_f(r['worst_bin_lt10km'], pct=True)} | {_f(r['first_inside_m'], 1e-3)} | {out} | "
             f"{_f(r['wind_error_at_8km_ms'], digits=2)} | "
-            f"{_f(r['wind_rms_5_11km_ms'], digits=2)} | {_f(r['inside_lt7km'], pct=True)} |"
+            f"{_f(r['wind_rms_5_11km_ms'], digits=2)} | {_f(r['inside_lt7km'], pct=True)} | "
+            f"{_f(r.get('points_near'), pct=True)} ({_f(r.get('near_median'), pct=True)}); "
+            f"{_f(r.get('points_far'), pct=True)} ({_f(r.get('far_median'), pct=True)}) |"
         )
     return "\n".join(lines)
 
@@ -207,7 +250,8 @@ def main(argv: list[str] | None = None) -> int:
             lv, sd, c, b = futures[fut]
             print(f"[{i}/{len(jobs)}] evolution {lv:g} seed {sd} {c} {b:.0f} m", flush=True)
         runs = {job: fut.result() for fut, job in futures.items()}
-    rows = [result(runs[(lv, sd, c, b)], lv, c, b, sd) for lv, sd, c, b in jobs]
+    rows = [result(runs[(lv, sd, c, b)], lv, c, b, sd, clips[(lv, sd)])
+            for lv, sd, c, b in jobs]
     md = table(rows)
     if len(seeds) > 1:
         md += "\n\nOver the seeds " + ", ".join(map(str, seeds)) + ":\n\n" + seed_summary(rows)

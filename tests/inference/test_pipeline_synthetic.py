@@ -331,6 +331,25 @@ def test_drift_gate_holds_back_the_points_near_the_focus_of_expansion(clip_dir: 
     assert gated.min() >= 0.95 * cut, (gated.min(), cut)
 
 
+def test_slide_gate_on_rigid_clouds_holds_back_only_points_near_the_focus_of_expansion(
+    clip_dir: Path,
+) -> None:
+    """The synthetic clip's clouds are rigid: what the slide gate measures there is pixel noise
+    over parallax, large only where the parallax is small (near the focus of expansion; the
+    paper config has no angle gate). At 10 % it holds back about a tenth of the points, the
+    slowest-crossing ones; at 0.01 % nearly all of them."""
+    free, _ = _sideways_speeds(clip_dir, {})
+    loose, held = _sideways_speeds(clip_dir, {"triangulation.max_slide_range_error": 0.1})
+    assert 0 < held < 0.2 * len(free), (held, len(free))
+    assert np.percentile(loose, 10) > 1.2 * np.percentile(free, 10), (
+        np.percentile(loose, 10), np.percentile(free, 10))
+    tight, held_tight = _sideways_speeds(clip_dir,
+                                         {"triangulation.max_slide_range_error": 1e-4})
+    assert len(tight) < 0.1 * len(free) and held_tight > 5 * held, (len(tight), held_tight)
+    with pytest.raises(ConfigError, match="max_slide_range_error"):
+        load_pipeline_config("default", {"triangulation.max_slide_range_error": 0.0})
+
+
 def test_config_refuses_a_negative_drift_or_an_error_share_outside_0_1() -> None:
     with pytest.raises(ConfigError, match="surface_drift_ms"):
         load_pipeline_config("default", {"triangulation.surface_drift_ms": -0.5})

@@ -14,6 +14,7 @@ from skysense.inference.triangulation import (
     project_points,
     refine_points,
     reprojection_errors,
+    slide_range_errors,
     triangulate_dlt,
     triangulation_angles,
     view_matrices,
@@ -156,6 +157,55 @@ def test_a_sliding_point_looks_nearer_by_slide_over_cross_speed() -> None:
     assert cross == pytest.approx(v * np.sin(th), rel=0.02)  # 18 m/s
     short = 1.0 - np.linalg.norm(X[0] - poses[-1].C) / R
     assert short == pytest.approx(u / (cross + u), rel=0.1)  # about 5 %, not 0
+
+
+def _slid(direction: np.ndarray, u: float = 1.0) -> tuple[list[Pose], np.ndarray, np.ndarray]:
+    """70 kt north for 10 s, looking 30° right, a feature 8 km along that ray sliding ``u`` m/s
+    in ``direction``: the poses, the observations (V, 1, 2) and the times."""
+    times = np.linspace(0.0, 10.0, 11)
+    poses = [Pose.from_attitude(np.array([36.0 * tk, 0.0, -1500.0]), 0.0, 0.0, 30.0)
+             for tk in times]
+    th = np.radians(30.0)
+    x_now = poses[-1].C + 8000.0 * np.array([np.cos(th), np.sin(th), 0.0])
+    pts = [x_now + u * (tk - times[-1]) * direction for tk in times]
+    obs = np.stack([p.project(CAM, x[None])[0] for p, x in zip(poses, pts, strict=True)])
+    return poses, obs, times
+
+
+def _slide_error(poses: list[Pose], obs: np.ndarray, times: np.ndarray) -> tuple[float, float]:
+    """(slide_range_errors, the true share of the range lost) for the one feature."""
+    P, rot, off = view_matrices(poses, CAM, None)
+    X = refine_points(P, obs, triangulate_dlt(P, obs))
+    C = np.stack([p.C for p in poses])
+    ang = triangulation_angles(C, X @ rot.T + off)
+    err = slide_range_errors(P, obs, X, times, ang, CAM.K[0, 0])[0]
+    return err, 1.0 - np.linalg.norm(X[0] @ rot.T + off - C[-1]) / 8000.0
+
+
+def test_a_slide_across_the_epipolar_plane_is_measured_as_slide_over_cross_speed() -> None:
+    """The baseline (north) and the ray (30° east, level) span a level epipolar plane: a slide
+    of 1 m/s straight down cannot be parallax, stays in the residuals and reads as the range
+    error the same slide along the plane would cost, u / cross = 1 / (36 sin 30°) = 1/18,
+    while the range itself stays right (to 10 %: 0.059 here, the feature 8.3 km away at the
+    first view and 8 km at the last)."""
+    down, short = _slide_error(*_slid(np.array([0.0, 0.0, 1.0])))
+    assert down == pytest.approx(1.0 / 18.0, rel=0.1)
+    assert abs(short) < 0.005
+    # the same slide along the plane (away from the flight line) moves the range by 5 %, and
+    # the residuals cannot show it: what the gate relies on is that real slides have both parts
+    th = np.radians(30.0)
+    err, short = _slide_error(*_slid(np.array([-np.sin(th), np.cos(th), 0.0])))
+    assert short == pytest.approx(1.0 / 19.0, rel=0.1)
+    assert err < 0.002
+    # a still feature: nothing to measure
+    err, short = _slide_error(*_slid(np.zeros(3)))
+    assert err < 1e-6 and abs(short) < 1e-6
+    # twice the slide, twice the error; views that span no time measure nothing
+    assert _slide_error(*_slid(np.array([0.0, 0.0, 1.0]), 2.0))[0] == pytest.approx(
+        2.0 * down, rel=0.01)
+    poses, obs, _ = _slid(np.array([0.0, 0.0, 1.0]))
+    P, _, _ = view_matrices(poses, CAM, None)
+    assert slide_range_errors(P, obs, np.zeros((1, 3)), np.zeros(11), np.ones(1), 500.0)[0] == 0
 
 
 def test_homography_matches_kornia_dlt_on_inliers() -> None:

@@ -118,6 +118,10 @@ class TriangulationConfig:
     #: (the filter's sigma) would move by more than this share are held back, as the drift
     #: gate holds them (``triangulation.range_error_held``). None: off.
     max_wind_range_error: Annotated[float, Interval(gt=0, le=1)] | None = None
+    #: not None: points whose measured slide (the part of their track across the epipolar line
+    #: that stays in the residuals, ``triangulation.slide_range_errors``) would, along the
+    #: line, move their range by more than this share are held back. None: off.
+    max_slide_range_error: Annotated[float, Interval(gt=0, le=10)] | None = None
     #: > 0: each point takes the median range of its image neighbours within this radius
     #: (``inference/range_smoothing.py``: an evolving cloud surface biases each track's range
     #: by its own slide); 0 keeps every point where its track put it (the paper).

@@ -48,6 +48,7 @@ from skysense.inference.triangulation import (
     cross_speeds,
     range_error_held,
     refine_points,
+    slide_range_errors,
     triangulate_dlt,
     triangulation_angles,
     view_matrices,
@@ -330,11 +331,18 @@ class Pipeline:
             keep = res.keep
             emit = keep.copy()
             centres = np.stack([p.C for p in poses])
-            if tri.min_angle_deg > 0 and keep.any():
+            slide = tri.max_slide_range_error
+            if (tri.min_angle_deg > 0 or slide is not None) and keep.any():
                 ang = triangulation_angles(centres, np.where(keep[:, None], X_ned, 0.0))
                 held = keep & (ang < tri.min_angle_deg)
                 c["held_angle"] += int(held.sum())
                 emit &= ~held
+                if slide is not None and emit.any():
+                    err = slide_range_errors(P, und, np.where(emit[:, None], X, 0.0),
+                                             np.asarray(tr.times), ang, self.camera.K[0, 0])
+                    held = emit & (err > slide)
+                    c["held_drift"] += int(held.sum())
+                    emit &= ~held
             speed = np.full(len(X_ned), np.inf)
             if (tri.surface_drift_ms > 0 or wind_sigma > 0 or spread > 0) and emit.any():
                 speed = cross_speeds(centres, np.asarray(tr.times),

@@ -171,6 +171,47 @@ def cross_speeds(centres: np.ndarray, times: np.ndarray, X: np.ndarray) -> np.nd
     return np.linalg.norm(np.cross(C[-1] - C[0], r), axis=1) / span
 
 
+def slide_range_errors(
+    P: np.ndarray, x: np.ndarray, X: np.ndarray, times: np.ndarray, angle_deg: np.ndarray,
+    focal_px: float,
+) -> np.ndarray:
+    """The range error (N,), as a share of the range, that each point's measured slide implies.
+
+    A feature sliding over an evolving cloud at a steady rate moves its bearing along its
+    epipolar line, which the triangulation takes for parallax (a range error), and across it,
+    which no point can explain: after the fit that part stays in the residuals as a ramp in
+    time. Its slope ``s`` (px/s, fitted over the track's views) is the slide across the ray
+    as the camera sees it; over the track's span ``T`` it is ``s T`` pixels against the
+    parallax ``f α`` (``α`` the widest angle between the point's rays). Their ratio is the
+    range error a slide of the same speed along the epipolar line would cost: the measured
+    counterpart of the assumed ``surface_drift_ms / cross_speed`` of :func:`range_error_held`
+    (a slide ``u`` m/s across the ray gives ``u / cross_speed``). Written by hand: the
+    quantity is this project's own.
+
+    Args:
+        P: (V, 3, 4) projection matrices; x: (V, N, 2) undistorted observations; X: (N, 3) the
+            fitted points (frame of ``P``); times: (V,) the views' times, s; angle_deg: (N,)
+            from :func:`triangulation_angles`; focal_px: the pinhole's focal length, px.
+
+    Returns:
+        (N,) ``|s| T / (f α)``: 0 when the views span no time, +inf where ``α`` is 0.
+    """
+    P = check_shape(np.asarray(P, np.float64), ["V", 3, 4], "P")
+    x = check_shape(np.asarray(x, np.float64), [P.shape[0], "N", 2], "x")
+    X = check_shape(np.asarray(X, np.float64), [x.shape[1], 3], "X")
+    t = check_shape(np.asarray(times, np.float64), [P.shape[0]], "times")
+    ang = check_shape(np.asarray(angle_deg, np.float64), [x.shape[1]], "angle_deg")
+    tc = t - t.mean()
+    den = float(np.sum(tc * tc))
+    if den <= 0:
+        return np.zeros(x.shape[1])
+    uv, _ = project_points(P, X)
+    slope = np.einsum("v,vnk->nk", tc, x - uv) / den  # (N, 2) px/s
+    slide_px = np.linalg.norm(slope, axis=1) * float(t[-1] - t[0])
+    with np.errstate(divide="ignore"):
+        return slide_px / (focal_px * np.radians(ang))
+
+
 def range_error_held(
     cross_speed: np.ndarray,
     surface_drift_ms: float,

@@ -51,6 +51,61 @@ def cells_vs_truth(
     return inter.any(axis=1), dist
 
 
+#: ``points_along_rays`` codes: inside a box, short of every box its ray meets, beyond one, or
+#: on a ray that meets none.
+INSIDE, NEAR, FAR, BESIDE = 0, 1, 2, 3
+
+
+def points_along_rays(
+    points: np.ndarray, centre: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where each point lies along its ray from the camera against the truth boxes.
+
+    A triangulated cloud feature sits on a volume's front surface, so a range error shows only
+    one way in the cell scores: a point too far still falls inside the volume (until it passes
+    the back), a point too near falls in front of it. This tells the two apart: the slab test
+    (Kay & Kajiya 1986) finds where the ray from ``centre`` through each point enters and leaves
+    each box.
+
+    Args:
+        points: (N, 3) NED points; centre: (3,) the camera centre; lo, hi: (K, 3) box corners.
+
+    Returns:
+        codes (N,) ``INSIDE``, ``NEAR`` (nearer than the first box its ray enters), ``FAR``
+        (not inside, beyond a box's exit) or ``BESIDE`` (the ray meets no box); and (N,) the
+        relative error: ``1 − r / entry`` for NEAR, ``r / exit − 1`` for FAR (the last exit
+        before the point), 0 for INSIDE and NaN for BESIDE.
+    """
+    pts = np.asarray(points, float).reshape(-1, 3)
+    lo = np.asarray(lo, float).reshape(-1, 3)
+    hi = np.asarray(hi, float).reshape(-1, 3)
+    ray = pts - np.asarray(centre, float)
+    rng = np.linalg.norm(ray, axis=1)
+    u = ray / np.maximum(rng, 1e-12)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (lo[None] - centre) / u[:, None]  # (N, K, 3)
+        t2 = (hi[None] - centre) / u[:, None]
+    # an axis the ray runs parallel to: all of it if the centre is within the slab, else none
+    par = u[:, None] == 0
+    within = (centre >= lo[None]) & (centre <= hi[None])
+    t_in = np.where(par, np.where(within, -np.inf, np.inf), np.minimum(t1, t2)).max(axis=2)
+    t_out = np.where(par, np.where(within, np.inf, -np.inf), np.maximum(t1, t2)).min(axis=2)
+    hit = (t_out >= t_in) & (t_out > 0)
+    inside = np.any(np.all((pts[:, None] >= lo[None]) & (pts[:, None] <= hi[None]), axis=2),
+                    axis=1)
+    entry = np.where(hit, np.maximum(t_in, 0.0), np.inf).min(axis=1)
+    passed = hit & (t_out < rng[:, None])
+    last_exit = np.where(passed, t_out, -np.inf).max(axis=1)
+    codes = np.full(len(pts), BESIDE)
+    err = np.full(len(pts), np.nan)
+    near = ~inside & hit.any(axis=1) & (rng < entry)
+    far = ~inside & ~near & passed.any(axis=1)
+    codes[inside], err[inside] = INSIDE, 0.0
+    codes[near], err[near] = NEAR, 1.0 - rng[near] / entry[near]
+    codes[far], err[far] = FAR, rng[far] / last_exit[far] - 1.0
+    return codes, err
+
+
 def outlier_bins(distances: np.ndarray) -> dict[str, int]:
     """Count outside cells per distance bin (0–250, 251–500, … , over 5000 m)."""
     d = np.asarray(distances, float)
