@@ -44,14 +44,13 @@ import yaml
 
 from skysense.core.config import to_plain
 from skysense.core.errors import ConfigError
-from skysense.formats.clip import read_clip
 from skysense.formats.run import read_iterations_csv, read_metrics_json
 from skysense.inference.config import load_pipeline_config
-from skysense.metrics.estimation import FAR, INSIDE, NEAR, points_along_rays, wind_error_rms
-from skysense.metrics.truth import clip_truth_motion
+from skysense.metrics.estimation import FAR, INSIDE, NEAR, wind_error_rms
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_pipeline import FLIGHT_SCENARIO, SKYSENSE, _f, render_scenario
+from outside_side import run_sides
 
 
 def render(
@@ -111,30 +110,12 @@ def run_one(clip: Path, config: str, baseline: float, out: Path, threads: int) -
 
 
 def ray_split(clip: Path, run: Path, near_m: float = 6000.0, far_m: float = 10000.0) -> dict:
-    """The run's points (samples.npz) on the sample frames whose nearest cloud is ``near_m``
-    to ``far_m`` away, against the truth boxes along their rays (``points_along_rays``):
-    the shares inside, too near and too far, and the median relative error of each side.
-    A point too far mostly still falls inside the cloud's volume, one too near never does:
-    the inside share of cells sees the near side of a range error only."""
-    c = read_clip(clip)
-    if not c.truth:
-        return {}
-    motion = clip_truth_motion(c)
-    lo = np.stack([t.lo for t in c.truth])
-    hi = np.stack([t.hi for t in c.truth])
-    cen = np.stack([np.asarray(t.center_ned) for t in c.truth])
-    s = np.load(run / "samples.npz")
-    off = s["points_offsets"]
-    codes, errs = [np.zeros(0, np.int64)], [np.zeros(0)]
-    for i, t in enumerate(s["t"]):
-        shift, _ = motion.at(float(t))
-        d = np.linalg.norm(cen + shift - s["camera_ned"][i], axis=1).min()
-        if near_m <= d < far_m and off[i + 1] > off[i]:
-            k, e = points_along_rays(s["points"][off[i]:off[i + 1]], s["camera_ned"][i],
-                                     lo + shift, hi + shift)
-            codes.append(k)
-            errs.append(e)
-    k, e = np.concatenate(codes), np.concatenate(errs)
+    """The run's points on the sample frames whose nearest cloud is ``near_m`` to ``far_m``
+    away, against the truth boxes along their rays (``outside_side.run_sides``): the shares
+    inside, too near and too far, and the median relative error of each side. A point too
+    far mostly still falls inside the cloud's volume, one too near never does: the inside
+    share of cells sees the near side of a range error only."""
+    k, e = run_sides(run, clip, near_m, far_m)
     if not len(k):
         return {}
 
