@@ -16,7 +16,7 @@ from skysense.inference.config import (
     TrackingConfig,
     load_pipeline_config,
 )
-from skysense.inference.features import detect_features
+from skysense.inference.features import detect_features, ensemble_images
 from skysense.inference.filters import (
     cluster_filter,
     contour_filter,
@@ -173,6 +173,28 @@ def test_ensemble_detects_inside_the_mask_only(images: tuple[str, ...]) -> None:
     if len(images) == 3:
         assert len(pts) >= len(detect_features(img, mask, FeaturesConfig(images=("raw",))))
     assert len(detect_features(img, np.zeros_like(mask), FeaturesConfig())) == 0
+
+
+def test_shi_tomasi_on_the_masks_bounding_box_finds_the_whole_frames_corners() -> None:
+    """detect_features runs Shi–Tomasi on the mask's bounding box only: the corners must be
+    exactly OpenCV's on the whole frame, for masks in a corner, at an edge and in two parts."""
+    rng = np.random.default_rng(6)
+    img = _textured(rng)
+    cfg = FeaturesConfig(images=("raw", "clahe", "blur"), detectors=("shi_tomasi",))
+    for box in ([(0, 40, 0, 60)], [(100, 300, 350, 400)], [(20, 60, 30, 90), (200, 260, 300, 390)]):
+        mask = np.zeros(img.shape, bool)
+        for y0, y1, x0, x1 in box:
+            mask[y0:y1, x0:x1] = True
+        m8 = mask.astype(np.uint8) * 255
+        ref = np.concatenate([
+            cv2.goodFeaturesToTrack(im, cfg.shi_tomasi_max_corners, cfg.shi_tomasi_quality,
+                                    cfg.shi_tomasi_min_distance_px, mask=m8,
+                                    blockSize=cfg.shi_tomasi_block_size).reshape(-1, 2)
+            for im in ensemble_images(img, cfg)
+        ])
+        _, first = np.unique(np.floor(ref * 2.0).astype(np.int64), axis=0, return_index=True)
+        ref = ref[np.sort(first)]
+        np.testing.assert_array_equal(detect_features(img, mask, cfg), ref[: cfg.max_per_frame])
 
 
 def test_grow_mask_grows_by_the_given_pixels_and_the_config_refuses_negative() -> None:

@@ -43,6 +43,14 @@ def ensemble_images(gray: np.ndarray, cfg: FeaturesConfig) -> list[np.ndarray]:
     return out
 
 
+def _crop(mask: np.ndarray, margin: int) -> tuple[tuple[int, int], tuple[int, int]]:
+    """The rows and columns ``[start, stop)`` of the mask's bounding box widened by
+    ``margin`` px, within the frame."""
+    x, y, w, h = cv2.boundingRect(mask)
+    rows = (max(0, y - margin), min(mask.shape[0], y + h + margin))
+    return rows, (max(0, x - margin), min(mask.shape[1], x + w + margin))
+
+
 def detect_features(image: np.ndarray, mask: np.ndarray, cfg: FeaturesConfig) -> np.ndarray:
     """Detect features inside a cloud mask with the configured ensemble.
 
@@ -68,18 +76,26 @@ def detect_features(image: np.ndarray, mask: np.ndarray, cfg: FeaturesConfig) ->
         if "orb" in cfg.detectors
         else None
     )
+    # Shi–Tomasi runs on the mask's bounding box only, widened by its windows' reach: the
+    # same corners as on the whole frame (its quality threshold is relative to the best
+    # corner inside the mask), at a third of the time (clouds fill 3-30 % of a frame). ORB
+    # keeps the whole frame: on a crop its pyramid samples other pixels, and the keypoints
+    # move by up to a pixel (measured: 63-92 % within 1 px), which moved a run's figures.
+    # The ensemble images are made whole first: CLAHE's tiles depend on the frame.
+    (y0, y1), (x0, x1) = _crop(m, cfg.shi_tomasi_block_size + 2)
+    m_crop = m[y0:y1, x0:x1]
     for img in ensemble_images(gray, cfg):
         if "shi_tomasi" in cfg.detectors:
             pts = cv2.goodFeaturesToTrack(
-                img,
+                img[y0:y1, x0:x1],
                 maxCorners=cfg.shi_tomasi_max_corners,
                 qualityLevel=cfg.shi_tomasi_quality,
                 minDistance=cfg.shi_tomasi_min_distance_px,
-                mask=m,
+                mask=m_crop,
                 blockSize=cfg.shi_tomasi_block_size,
             )
             if pts is not None:
-                found.append(pts.reshape(-1, 2))
+                found.append(pts.reshape(-1, 2) + np.array([x0, y0], np.float32))
         if orb is not None:
             kps = orb.detect(img, m)
             if kps:
