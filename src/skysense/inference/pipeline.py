@@ -109,6 +109,10 @@ class Pipeline:
         #: the poses and the wind under flight conditions (issue 12; ``flight``)
         self.flight = FlightConditions(config, camera, nav_accuracy)
         self._undistort_cache: dict[int, tuple[tuple, np.ndarray]] = {}
+        if config.cluster.enabled:
+            # scikit-learn's import (0.8-1.5 s) here, not in the first iteration that clusters:
+            # that iteration took 930 ms against 100-130 around it in a flight-like run
+            import sklearn.cluster  # noqa: F401
 
     # --- pose and sampling -------------------------------------------------------------
 
