@@ -208,47 +208,6 @@ class FlightConditions:
         if w is not None:
             est["wind_n_ms"], est["wind_e_ms"], est["wind_d_ms"] = (float(v) for v in w)
 
-    def cloud_winds(
-        self, tracks: Sequence[Track], undistort: Undistort, labels: Sequence[np.ndarray],
-        t: float,
-    ) -> dict[int, np.ndarray]:
-        """Each cloud's own drift (NED m/s) by its label: ``measure_wind`` on the features of
-        that cloud alone (``labels[i]``: (N_i,) the cloud of track i's features, 0 for none),
-        with the filtered wind as a prior of ``per_cloud_sigma_ms`` per horizontal axis and
-        the along-track part held there. Clouds with too few points get none."""
-        cfg = self.config.wind.estimate
-        w = self.wind_ned()
-        if cfg.per_cloud_sigma_ms is None or w is None:
-            return {}
-        prior_cov = np.diag([cfg.per_cloud_sigma_ms**2] * 2 + [cfg.vertical_sigma_ms**2])
-        out: dict[int, np.ndarray] = {}
-        for lab in sorted({int(v) for la in labels for v in np.unique(la)} - {0}):
-            views = []
-            for tr, la in zip(tracks, labels, strict=True):
-                sel = la == lab
-                if tr.n_views >= cfg.min_views and sel.any():
-                    poses = tr.poses
-                    views.append((undistort(tr)[:, sel], np.stack([p.R_cn for p in poses]),
-                                  np.stack([p.C for p in poses]), np.asarray(tr.times, float)))
-            if not views:
-                continue
-            meas = measure_wind(views, self.camera.K, t, huber_px=cfg.huber_px,
-                                iterations=cfg.iterations,
-                                vertical_sigma_ms=cfg.vertical_sigma_ms,
-                                min_points=cfg.min_points, min_views=cfg.min_views,
-                                along_track_sigma_ms=cfg.along_track_sigma_ms,
-                                prior=(w, None))
-            if meas is None:
-                continue
-            if cfg.floor_sigma_m > 0:  # the same floor the filter's measurements get
-                span = float(np.mean([np.ptp(v[3]) for v in views]))
-                meas = with_floor(meas, cfg.floor_sigma_m / max(span, 1e-3))
-            # the cloud's drift: the filtered wind updated by this measurement (horizontal)
-            S, M = prior_cov[:2, :2], meas.cov[:2, :2]
-            gain = S @ np.linalg.inv(S + M)
-            out[lab] = np.r_[w[:2] + gain @ (meas.wind_ned[:2] - w[:2]), w[2]]
-        return out
-
     # --- the sliding-window adjustment -----------------------------------------------------
 
     def adjust(

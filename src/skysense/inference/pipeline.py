@@ -16,7 +16,6 @@ import math
 import time
 from collections.abc import Callable, Mapping
 
-import cv2
 import numpy as np
 
 from skysense.core.errors import DataError
@@ -46,7 +45,6 @@ from skysense.inference.ray_spread import in_cell_weights, range_sigma, spread_a
 from skysense.inference.result import Segmentation
 from skysense.inference.tracks import Track, duplicate_mask, lk_follow, prune_tracks, stack_last
 from skysense.inference.triangulation import (
-    air_mass_poses,
     cross_speeds,
     range_error_held,
     refine_points,
@@ -200,7 +198,7 @@ class Pipeline:
         self._start_track(gray, mask, pose, up.t, tracked, c)
         self.flight.adjust(self.tracks, self._undistorted, up.t, up.estimates, self._n_samples)
         self.flight.estimate_wind(self.tracks, self._undistorted, up.t, up.estimates)
-        up.points, sigma = self._triangulate(pose, up.t, c, mask)
+        up.points, sigma = self._triangulate(pose, up.t, c)
         self._update_grids(up.points, sigma, pose)
         self.tracks = prune_tracks(self.tracks, self.config.tracking)
         while len(self.tracks) > self.config.tracking.max_tracks:
@@ -307,41 +305,65 @@ class Pipeline:
         return und
 
     def _triangulate(
-        self, pose: Pose, t: float, c: dict[str, int], mask: np.ndarray | None = None
+        self, pose: Pose, t: float, c: dict[str, int]
     ) -> tuple[np.ndarray, np.ndarray]:
         """Stages 5–7: triangulate every track, test plausibility, smooth the ranges (when
         ``triangulation.range_median_px`` > 0), cluster; returns (N, 3) NED points and (N,)
-        their relative range sigmas for the grid (``ray_spread.range_sigma``; 0 when off).
-        With ``wind.estimate.per_cloud_sigma_ms`` each cloud of ``mask`` (a connected part)
-        is triangulated in its own drift (``FlightConditions.cloud_winds``)."""
+        their relative range sigmas for the grid (``ray_spread.range_sigma``; 0 when off)."""
         cfg = self.config
+        ref = None if cfg.triangulation.absolute_poses else self._reference
+        out_pts, out_src, out_px, out_ctr, out_sig = [], [], [], [], []
+        spread = cfg.grid.range_spread_ms
         tri = cfg.triangulation
         smooth = tri.range_median_px > 0
-        out_pts, out_src, out_px, out_ctr, out_sig = [], [], [], [], []
         keeps: dict[int, np.ndarray] = {}
         wind_sigma = self.flight.wind_cross_sigma_ms() if tri.max_wind_range_error else 0.0
-        live = [(ti, tr) for ti, tr in enumerate(self.tracks)
-                if tr.n_views >= 2 and tr.n_features > 0]
-        labels, winds = self._cloud_labels(live, mask, t)
-        for (ti, tr), lab in zip(live, labels, strict=True):
+        for ti, tr in enumerate(self.tracks):
+            if tr.n_views < 2 or tr.n_features == 0:
+                continue
+            poses = self.flight.view_poses(tr, t)
             und = self._undistorted(tr)
-            keep = np.zeros(tr.n_features, bool)
-            groups = [(None, np.arange(tr.n_features))] if not winds else [
-                (winds.get(int(v)), np.flatnonzero(lab == v)) for v in np.unique(lab)]
-            for wind, sel in groups:
-                poses = (self.flight.view_poses(tr, t) if wind is None else
-                         air_mass_poses(self.flight.track_poses(tr), tr.times, t, wind))
-                X_ned, k, emit, sig = self._triangulate_views(tr, poses, und[:, sel], c,
-                                                              wind_sigma)
-                keep[sel] = k
-                idx = np.flatnonzero(emit)
-                out_pts.append(X_ned[idx])
-                out_sig.append(sig[idx])
-                out_src.append(np.stack([np.full(len(idx), ti), sel[idx]], axis=1))
-                if smooth:  # where each point is seen now, for its image neighbours
-                    out_px.append(und[-1][sel[idx]])
-                    out_ctr.append(np.broadcast_to(poses[-1].C, (len(idx), 3)))
+            P, rot, off = view_matrices(poses, self.camera, ref)
+            X = triangulate_dlt(P, und)
+            if cfg.triangulation.refine:
+                X = refine_points(P, und, X, cfg.triangulation.refine_iterations)
+            X_ned = X @ rot.T + off
+            res = check_points(P, und, X, X_ned, poses[-1], self.camera, cfg.plausibility,
+                               self.floor_alt_m, self.origin)
+            c["lost_reprojection"] += int(res.bad_reprojection.sum())
+            c["lost_implausible"] += int(res.implausible.sum())
+            keep = res.keep
+            emit = keep.copy()
+            centres = np.stack([p.C for p in poses])
+            slide = tri.max_slide_range_error
+            if (tri.min_angle_deg > 0 or slide is not None) and keep.any():
+                ang = triangulation_angles(centres, np.where(keep[:, None], X_ned, 0.0))
+                held = keep & (ang < tri.min_angle_deg)
+                c["held_angle"] += int(held.sum())
+                emit &= ~held
+                if slide is not None and emit.any():
+                    err = slide_range_errors(P, und, np.where(emit[:, None], X, 0.0),
+                                             np.asarray(tr.times), ang, self.camera.K[0, 0])
+                    held = emit & (err > slide)
+                    c["held_drift"] += int(held.sum())
+                    emit &= ~held
+            speed = np.full(len(X_ned), np.inf)
+            if (tri.surface_drift_ms > 0 or wind_sigma > 0 or spread > 0) and emit.any():
+                speed = cross_speeds(centres, np.asarray(tr.times),
+                                     np.where(emit[:, None], X_ned, 0.0))
+                held = emit & range_error_held(speed, tri.surface_drift_ms,
+                                               tri.max_drift_range_error, wind_sigma,
+                                               tri.max_wind_range_error)
+                c["held_drift"] += int(held.sum())
+                emit &= ~held
             keeps[ti] = keep
+            idx = np.flatnonzero(emit)
+            out_pts.append(X_ned[idx])
+            out_sig.append(range_sigma(speed[idx], spread, cfg.grid.range_spread_max_sigma))
+            out_src.append(np.stack([np.full(len(idx), ti), idx], axis=1))
+            if smooth:  # where each point is seen now, for its image neighbours
+                out_px.append(und[-1][idx])
+                out_ctr.append(np.broadcast_to(poses[-1].C, (len(idx), 3)))
         pts = np.concatenate(out_pts) if out_pts else np.zeros((0, 3))
         sig = np.concatenate(out_sig) if out_sig else np.zeros(0)
         src = np.concatenate(out_src) if out_src else np.zeros((0, 2), np.int64)
@@ -359,68 +381,6 @@ class Pipeline:
             self.tracks[ti].keep(keep)
         c["points_triangulated"] = len(pts)
         return pts, sig
-
-    def _cloud_labels(
-        self, live: list[tuple[int, Track]], mask: np.ndarray | None, t: float
-    ) -> tuple[list[np.ndarray], dict[int, np.ndarray]]:
-        """Per live track the cloud (connected part of ``mask``, 0 for none) each feature is
-        in now, and each cloud's own drift; empty when ``per_cloud_sigma_ms`` is off."""
-        if mask is None or self.config.wind.estimate.per_cloud_sigma_ms is None:
-            return [np.zeros(tr.n_features, np.int64) for _, tr in live], {}
-        _, comp = cv2.connectedComponents(np.asarray(mask, np.uint8), connectivity=8)
-        h, w = comp.shape
-        labels = []
-        for _, tr in live:
-            px = np.rint(tr.obs[-1]).astype(np.int64)
-            labels.append(comp[np.clip(px[:, 1], 0, h - 1), np.clip(px[:, 0], 0, w - 1)]
-                          .astype(np.int64))
-        winds = self.flight.cloud_winds([tr for _, tr in live], self._undistorted, labels, t)
-        return labels, winds
-
-    def _triangulate_views(
-        self, tr: Track, poses: list[Pose], und: np.ndarray, c: dict[str, int],
-        wind_sigma: float,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """One track's features (``und``: (V, N, 2)) seen from ``poses``: (N, 3) NED points,
-        (N,) plausible, (N,) emitted (not held back) and (N,) relative range sigmas."""
-        cfg = self.config
-        tri = cfg.triangulation
-        spread = cfg.grid.range_spread_ms
-        ref = None if tri.absolute_poses else self._reference
-        P, rot, off = view_matrices(poses, self.camera, ref)
-        X = triangulate_dlt(P, und)
-        if tri.refine:
-            X = refine_points(P, und, X, tri.refine_iterations)
-        X_ned = X @ rot.T + off
-        res = check_points(P, und, X, X_ned, poses[-1], self.camera, cfg.plausibility,
-                           self.floor_alt_m, self.origin)
-        c["lost_reprojection"] += int(res.bad_reprojection.sum())
-        c["lost_implausible"] += int(res.implausible.sum())
-        keep = res.keep
-        emit = keep.copy()
-        centres = np.stack([p.C for p in poses])
-        slide = tri.max_slide_range_error
-        if (tri.min_angle_deg > 0 or slide is not None) and keep.any():
-            ang = triangulation_angles(centres, np.where(keep[:, None], X_ned, 0.0))
-            held = keep & (ang < tri.min_angle_deg)
-            c["held_angle"] += int(held.sum())
-            emit &= ~held
-            if slide is not None and emit.any():
-                err = slide_range_errors(P, und, np.where(emit[:, None], X, 0.0),
-                                         np.asarray(tr.times), ang, self.camera.K[0, 0])
-                held = emit & (err > slide)
-                c["held_drift"] += int(held.sum())
-                emit &= ~held
-        speed = np.full(len(X_ned), np.inf)
-        if (tri.surface_drift_ms > 0 or wind_sigma > 0 or spread > 0) and emit.any():
-            speed = cross_speeds(centres, np.asarray(tr.times),
-                                 np.where(emit[:, None], X_ned, 0.0))
-            held = emit & range_error_held(speed, tri.surface_drift_ms,
-                                           tri.max_drift_range_error, wind_sigma,
-                                           tri.max_wind_range_error)
-            c["held_drift"] += int(held.sum())
-            emit &= ~held
-        return X_ned, keep, emit, range_sigma(speed, spread, cfg.grid.range_spread_max_sigma)
 
     def _update_grids(self, points: np.ndarray, sigma: np.ndarray, pose: Pose) -> None:
         """Stage 8: both grids, decaying everywhere or only where the camera could see; with

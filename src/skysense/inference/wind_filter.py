@@ -62,11 +62,6 @@ class WindEstimateConfig:
         adjusted_poses: measure with the sliding-window adjustment's poses (True) or the INS
             poses (False). The adjustment, run with the wind of the moment, can explain a
             cloud drift it does not know as a slow yaw of the cameras; the INS poses cannot.
-        per_cloud_sigma_ms: not None: each cloud (a connected part of the current mask) gets
-            its own drift, measured from its own features with the filtered wind as a prior of
-            this sigma per horizontal axis, and its points are triangulated in its own air
-            mass (an evolving texture slides over a cloud as a drift of its own; issue 24).
-            None: one wind for every cloud.
         innovation_samples: > 0 lets the recent innovations, averaged over about this many
             measurements, widen each measurement's covariance and the filter's reported
             error (:class:`WindFilter`, ``error_cov``). 0: off. Successive measurements share
@@ -87,7 +82,6 @@ class WindEstimateConfig:
     floor_sigma_m: Annotated[float, Ge(0)] = 0.0
     min_interval_s: Annotated[float, Ge(0)] = 0.0
     adjusted_poses: bool = False
-    per_cloud_sigma_ms: Annotated[float, Gt(0)] | None = None
     innovation_samples: Annotated[float, Ge(0)] = 0.0
 
 
