@@ -7,7 +7,10 @@ given, at 50 and 200 m baseline. True masks keep the segmenter out of it: what i
 estimation against the clouds' change of shape. It writes one table (markdown and JSON) with
 issue 12's bars: the worst 1 km bin from 10 km in, the first inside cell, the outliers over
 1 km, the wind error at 8 km (and its root mean square while the nearest cloud is 5-11 km
-away, a steadier reading of the same filter), and the inside share below 7 km.
+away, a steadier reading of the same filter), the inside share below 7 km, and where the points
+lie along their rays while the nearest cloud is 6-10 km away: the shares in front of their
+cloud and behind it, with the median relative error of each (``outside_side.run_sides``; a
+point too far mostly stays inside the volume, so the cell scores see the near side only).
 
 In straight flight a cloud surface that slides at ``u`` m/s under a feature moves its bearing
 as a range error of ``u / (v sin θ)`` would (``triangulation.cross_speeds``), so the same

@@ -206,6 +206,9 @@ def test_a_slide_across_the_epipolar_plane_is_measured_as_slide_over_cross_speed
     poses, obs, _ = _slid(np.array([0.0, 0.0, 1.0]))
     P, _, _ = view_matrices(poses, CAM, None)
     assert slide_range_errors(P, obs, np.zeros((1, 3)), np.zeros(11), np.ones(1), 500.0)[0] == 0
+    # rays that never part (no parallax) leave no range to trust, slide or not
+    X = refine_points(P, obs, triangulate_dlt(P, obs))
+    assert np.isinf(slide_range_errors(P, obs, X, np.linspace(0, 10, 11), np.zeros(1), 500.0))
 
 
 def test_homography_matches_kornia_dlt_on_inliers() -> None:

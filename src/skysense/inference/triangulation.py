@@ -208,8 +208,9 @@ def slide_range_errors(
     uv, _ = project_points(P, X)
     slope = np.einsum("v,vnk->nk", tc, x - uv) / den  # (N, 2) px/s
     slide_px = np.linalg.norm(slope, axis=1) * float(t[-1] - t[0])
-    with np.errstate(divide="ignore"):
-        return slide_px / (focal_px * np.radians(ang))
+    par = focal_px * np.radians(ang)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(par > 0, slide_px / par, np.inf)  # no parallax: no range to trust
 
 
 def range_error_held(

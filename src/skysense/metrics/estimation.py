@@ -79,7 +79,8 @@ def points_along_rays(
     pts = np.asarray(points, float).reshape(-1, 3)
     lo = np.asarray(lo, float).reshape(-1, 3)
     hi = np.asarray(hi, float).reshape(-1, 3)
-    ray = pts - np.asarray(centre, float)
+    centre = np.asarray(centre, float).reshape(3)
+    ray = pts - centre
     rng = np.linalg.norm(ray, axis=1)
     u = ray / np.maximum(rng, 1e-12)[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
