@@ -118,7 +118,9 @@ def ray_split(clip: Path, run: Path, near_m: float = 6000.0, far_m: float = 1000
     inside, too near and too far, and the median relative error of each side. A point too
     far mostly still falls inside the cloud's volume, one too near never does: the inside
     share of cells sees the near side of a range error only."""
-    k, e = run_sides(run, clip, near_m, far_m)
+    k, e, d = run_sides(run, clip)
+    sel = (near_m <= d) & (d < far_m)
+    k, e = k[sel], e[sel]
     if not len(k):
         return {}
 

@@ -30,12 +30,10 @@ from skysense.metrics.truth import clip_truth_motion
 SIDES = {INSIDE: "inside", NEAR: "front", FAR: "behind", BESIDE: "beside"}
 
 
-def run_sides(
-    run: Path, clip: Path, near_m: float, far_m: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Every point of ``run`` on the sample frames whose nearest cloud is ``near_m`` to
-    ``far_m`` away, against the clip's truth boxes moved to that frame's time
-    (``metrics.estimation.points_along_rays``): (N,) codes and (N,) relative range errors."""
+def run_sides(run: Path, clip: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every point of ``run`` against the clip's truth boxes moved to its sample frame's time
+    (``metrics.estimation.points_along_rays``): (N,) codes, (N,) relative range errors and
+    (N,) the distance (m) from the aircraft to the nearest cloud on the point's frame."""
     c = read_clip(clip)
     motion = clip_truth_motion(c)
     lo0 = np.stack([t.lo for t in c.truth])
@@ -43,16 +41,16 @@ def run_sides(
     samples = read_samples_npz(run / "samples.npz").samples
     with (run / "iterations.csv").open(newline="", encoding="utf-8") as f:
         dist = {int(r["frame"]): float(r["dist_nearest_cloud_m"]) for r in csv.DictReader(f)}
-    codes, errs = [np.zeros(0, np.int64)], [np.zeros(0)]
+    codes, errs, dists = [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
     for s in samples:
-        d = dist.get(int(s.frame), np.nan)
-        if not (near_m <= d < far_m) or not len(s.points):
+        if not len(s.points):
             continue
         off, _ = motion.at(float(s.t))
         k, e = points_along_rays(s.points, s.camera_ned, lo0 + off, hi0 + off)
         codes.append(k)
         errs.append(e)
-    return np.concatenate(codes), np.concatenate(errs)
+        dists.append(np.full(len(k), dist.get(int(s.frame), np.nan)))
+    return np.concatenate(codes), np.concatenate(errs), np.concatenate(dists)
 
 
 def main() -> None:
@@ -61,11 +59,13 @@ def main() -> None:
     ap.add_argument("clip", type=Path)
     ap.add_argument("--bins", default="4,5,6,7,8,9", help="1 km bins of nearest-cloud distance")
     args = ap.parse_args()
+    sides, errs, dists = run_sides(args.run, args.clip)
     print("| km | points | inside | in front | behind | beside | median range error in front "
           "| behind |")
     print("|---|---|---|---|---|---|---|---|")
     for km in (int(k) for k in args.bins.split(",")):
-        side, err = run_sides(args.run, args.clip, km * 1000.0, (km + 1) * 1000.0)
+        sel = (km * 1000.0 <= dists) & (dists < (km + 1) * 1000.0)
+        side, err = sides[sel], errs[sel]
         if not len(side):
             continue
         share = {name: 100 * float((side == k).mean()) for k, name in SIDES.items()}

@@ -140,25 +140,6 @@ def test_cross_speeds_hand_worked() -> None:
     assert np.isinf(cross_speeds(C, np.zeros(3), X)).all()
 
 
-def test_a_sliding_point_looks_nearer_by_slide_over_cross_speed() -> None:
-    """The relation the drift gate rests on: a feature sliding ``u`` m/s across its ray, away
-    from the focus of expansion, triangulates about ``u / (cross + u)`` of its range too near."""
-    v, u, R, th = 36.0, 1.0, 8000.0, np.radians(30.0)
-    times = np.linspace(0.0, 10.0, 11)
-    poses = [Pose.from_attitude(np.array([v * tk, 0.0, -1500.0]), 0.0, 0.0, 30.0) for tk in times]
-    ray = np.array([np.cos(th), np.sin(th), 0.0])
-    away = np.array([-np.sin(th), np.cos(th), 0.0])  # across the ray, away from the flight line
-    x_now = poses[-1].C + R * ray
-    pts = [x_now + u * (tk - times[-1]) * away for tk in times]
-    obs = np.stack([p.project(CAM, x[None])[0] for p, x in zip(poses, pts, strict=True)])
-    P, rot, off = view_matrices(poses, CAM, None)
-    X = triangulate_dlt(P, obs) @ rot.T + off
-    cross = cross_speeds(np.stack([p.C for p in poses]), times, X)[0]
-    assert cross == pytest.approx(v * np.sin(th), rel=0.02)  # 18 m/s
-    short = 1.0 - np.linalg.norm(X[0] - poses[-1].C) / R
-    assert short == pytest.approx(u / (cross + u), rel=0.1)  # about 5 %, not 0
-
-
 def _slid(direction: np.ndarray, u: float = 1.0) -> tuple[list[Pose], np.ndarray, np.ndarray]:
     """70 kt north for 10 s, looking 30° right, a feature 8 km along that ray sliding ``u`` m/s
     in ``direction``: the poses, the observations (V, 1, 2) and the times."""
@@ -170,6 +151,20 @@ def _slid(direction: np.ndarray, u: float = 1.0) -> tuple[list[Pose], np.ndarray
     pts = [x_now + u * (tk - times[-1]) * direction for tk in times]
     obs = np.stack([p.project(CAM, x[None])[0] for p, x in zip(poses, pts, strict=True)])
     return poses, obs, times
+
+
+def test_a_sliding_point_looks_nearer_by_slide_over_cross_speed() -> None:
+    """The relation the drift gate rests on: a feature sliding ``u`` = 1 m/s across its ray,
+    away from the focus of expansion, triangulates about ``u / (cross + u)`` of its range too
+    near."""
+    th = np.radians(30.0)
+    poses, obs, times = _slid(np.array([-np.sin(th), np.cos(th), 0.0]))  # away from the track
+    P, rot, off = view_matrices(poses, CAM, None)
+    X = triangulate_dlt(P, obs) @ rot.T + off
+    cross = cross_speeds(np.stack([p.C for p in poses]), times, X)[0]
+    assert cross == pytest.approx(36.0 * np.sin(th), rel=0.02)  # 18 m/s
+    short = 1.0 - np.linalg.norm(X[0] - poses[-1].C) / 8000.0
+    assert short == pytest.approx(1.0 / (cross + 1.0), rel=0.1)  # about 5 %, not 0
 
 
 def _slide_error(poses: list[Pose], obs: np.ndarray, times: np.ndarray) -> tuple[float, float]:

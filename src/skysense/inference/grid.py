@@ -84,6 +84,7 @@ def unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     _, first, inverse = np.unique(packed, return_index=True, return_inverse=True)
     return k[first], inverse.reshape(-1)
 
+
 class OccupancyGrid:
     """A sparse 2D (north, east) or 3D (north, east, down) occupancy grid.
 
