@@ -16,7 +16,9 @@ In straight flight a cloud surface that slides at ``u`` m/s under a feature move
 as a range error of ``u / (v sin θ)`` would (``triangulation.cross_speeds``), so the same
 evolution costs a 70 kt aircraft 3.5 times the range error of a 250 kt one. ``--weave`` flies
 the same clips with the heading swinging in coordinated turns (``sim.trajectory``), the
-manoeuvre that tells a slide from a range.
+manoeuvre that tells a slide from a range; ``DEG,S,steady`` has the gimbal hold the camera on
+the heading meanwhile (``weave.steady_camera``), where a body-fixed camera swings off the
+clouds.
 
 Clips are reused from ``OUT/clips``; each 70 kt clip at 2.5 fps is about 1,050 frames (about
 4 minutes on 2 cores). Runs go ``--workers`` at a time with ``--threads`` each. ``--seeds``
@@ -30,6 +32,7 @@ Examples:
     python benchmarks/bench_evolution.py --out bench-out/evo \
         --variant "flight-drift:triangulation.surface_drift_ms=1.0"
     python benchmarks/bench_evolution.py --levels 0.3 --weave 10,60 --out bench-out/evo-weave
+    python benchmarks/bench_evolution.py --levels 0,0.3 --weave 30,120,steady --out bench-out/w
     python benchmarks/bench_evolution.py --levels 0,0.3 --seeds 0,1,2 --out bench-out/evo-seeds
 """
 
@@ -58,12 +61,13 @@ from outside_side import run_sides
 
 def render(
     out: Path, speed_kt: float, level: float, fps: float, workers: int,
-    weave: tuple[float, float] | None = None, seed: int = 0,
+    weave: tuple[float, float, bool] | None = None, seed: int = 0,
 ) -> Path:
     """Render (or reuse) the flight-like clip with ``evolution: level`` (and a ``weave``:
-    amplitude in degrees, period in seconds), drawn with the scenario's ``seed`` (0 is the
-    scenario's own; other seeds draw other clouds, gusts and INS errors)."""
-    tag = f"_weave{weave[0]:g}x{weave[1]:g}" if weave else ""
+    amplitude in degrees, period in seconds, whether the gimbal holds the camera on the
+    heading), drawn with the scenario's ``seed`` (0 is the scenario's own; other seeds draw
+    other clouds, gusts and INS errors)."""
+    tag = f"_weave{weave[0]:g}x{weave[1]:g}{'s' if weave[2] else ''}" if weave else ""
     tag += f"_seed{seed}" if seed else ""
     scen = yaml.safe_load(FLIGHT_SCENARIO.read_text())
     scen["evolution"] = level
@@ -71,9 +75,18 @@ def render(
         scen["seed"] = seed
     scen["name"] = f"{scen['name']}-evo{level:g}{tag}"
     if weave:
-        scen["weave"] = {"amplitude_deg": weave[0], "period_s": weave[1]}
+        scen["weave"] = {"amplitude_deg": weave[0], "period_s": weave[1],
+                         "steady_camera": weave[2]}
     clip = out / "clips" / f"clip{speed_kt:.0f}_evo{level:g}{tag}_fps{fps:g}"
     return render_scenario(scen, clip, speed_kt, fps, workers)
+
+
+def parse_weave(spec: str) -> tuple[float, float, bool]:
+    """``DEG,S`` or ``DEG,S,steady`` -> (amplitude, period, steady camera)."""
+    parts = spec.split(",")
+    if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != "steady"):
+        raise SystemExit(f"--weave: expected DEG,S or DEG,S,steady, got {spec!r}")
+    return float(parts[0]), float(parts[1]), len(parts) == 3
 
 
 def variant_config(out: Path, spec: str) -> str:
@@ -214,8 +227,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--configs", default="default", help="pipeline names or YAML paths")
     ap.add_argument("--variant", action="append", default=[], metavar="NAME:K=V;K=V",
                     help="also run default.yaml with these settings (repeatable)")
-    ap.add_argument("--weave", default=None, metavar="DEG,S",
-                    help="fly a weave: heading amplitude (deg) and period (s); default straight")
+    ap.add_argument("--weave", default=None, metavar="DEG,S[,steady]",
+                    help="fly a weave: heading amplitude (deg) and period (s), and 'steady' for "
+                    "a gimbal that holds the camera on the heading; default straight")
     ap.add_argument("--seeds", default="0",
                     help="scenario seeds: each renders its own clips (0: the scenario's own)")
     ap.add_argument("--workers", type=int, default=2)
@@ -224,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     levels = [float(v) for v in args.levels.split(",")]
     baselines = [float(b) for b in args.baselines.split(",")]
     configs = args.configs.split(",") + [variant_config(args.out, v) for v in args.variant]
-    weave = tuple(float(v) for v in args.weave.split(",")) if args.weave else None
+    weave = parse_weave(args.weave) if args.weave else None
     seeds = [int(v) for v in args.seeds.split(",")]
     clips = {(lv, sd): render(args.out, args.speed_kt, lv, args.fps, args.workers, weave, sd)
              for lv in levels for sd in seeds}
@@ -241,7 +255,10 @@ def main(argv: list[str] | None = None) -> int:
     md = table(rows)
     if len(seeds) > 1:
         md += "\n\nOver the seeds " + ", ".join(map(str, seeds)) + ":\n\n" + seed_summary(rows)
-    path = f"weaving ±{weave[0]:g}° every {weave[1]:g} s" if weave else "straight"
+    path = "straight"
+    if weave:
+        camera = "the camera held on the heading" if weave[2] else "the camera fixed to the body"
+        path = f"weaving ±{weave[0]:g}° every {weave[1]:g} s, {camera}"
     note = (f"\n\npaper-approach-flightlike at {args.speed_kt:g} kt, {args.fps:g} fps, {path}, "
             "true masks, the wind not given; worst bin over the 1 km bins of nearest-cloud "
             "distance below 10 km.\n")

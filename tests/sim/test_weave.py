@@ -6,6 +6,9 @@ import numpy as np
 import pytest
 
 from skysense.core.errors import ConfigError
+from skysense.geometry.frames import line_of_sight_angles
+from skysense.geometry.geodesy import GeoOrigin
+from skysense.geometry.pose import Pose
 from skysense.sim import load_scenario, meta_rows
 from skysense.sim.trajectory import Weave, along_cross_m, bank_deg, heading_offset_deg
 
@@ -56,3 +59,36 @@ def test_the_metadata_carry_the_bank_and_the_swinging_heading() -> None:
 def test_impossible_weaves_are_refused(weave: dict) -> None:
     with pytest.raises(ConfigError, match="weave"):
         load_scenario("paper-approach", weave=weave)
+
+
+def test_a_steady_camera_keeps_the_heading_while_the_aircraft_swings() -> None:
+    # paper-approach flies north, level, with the camera level (pitch and tilt 0). A quarter
+    # period in, the yaw is +10° and the wings are level, so a pan of -10° about the same
+    # vertical axis cancels it exactly; at t = 7.5 s (yaw 7.07°, bank 2.71°) the pan turns
+    # about the banked body axis and the optical axis rises 0.33° (sin 7.07° · sin 2.71° =
+    # 0.00583 rad) but keeps its azimuth to 0.01°. The body-fixed camera swings with the yaw.
+    weave = {"amplitude_deg": 10, "period_s": 60}
+    steady = load_scenario("paper-approach", speed_kt=70, weave={**weave, "steady_camera": True})
+    body = load_scenario("paper-approach", speed_kt=70, weave=weave)
+    for t in (0.0, 15.0, 45.0):
+        assert line_of_sight_angles(steady.pose(t).R_nc) == pytest.approx((0.0, 0.0), abs=1e-9)
+    az, el = line_of_sight_angles(steady.pose(7.5).R_nc)
+    assert az == pytest.approx(0.0, abs=0.01)
+    assert el == pytest.approx(np.degrees(np.sin(np.radians(7.071)) * np.sin(np.radians(2.712))),
+                               abs=0.01)
+    assert line_of_sight_angles(body.pose(15.0).R_nc)[0] == pytest.approx(10.0)
+    assert line_of_sight_angles(body.pose(45.0).R_nc)[0] == pytest.approx(-10.0)
+
+
+def test_the_metadata_carry_the_steady_cameras_pan() -> None:
+    # what a clip's reader rebuilds from meta.csv is the pose the frames were rendered from
+    s = load_scenario("paper-approach", speed_kt=70,
+                      weave={"amplitude_deg": 10, "period_s": 60, "steady_camera": True})
+    rows = meta_rows(s, np.array([7.5, 15.0]))
+    assert rows[1]["pan"] == pytest.approx(-10.0)
+    assert rows[1]["yaw"] == pytest.approx(10.0)
+    origin = GeoOrigin(s.origin.lat, s.origin.lon, s.origin.alt)
+    for row, t in zip(rows, (7.5, 15.0), strict=True):
+        np.testing.assert_allclose(Pose.from_meta(row, origin).R_nc, s.pose(t).R_nc, atol=1e-9)
+    straight = meta_rows(load_scenario("paper-approach", speed_kt=70), np.array([15.0]))
+    assert straight[0]["pan"] == 0.0

@@ -106,7 +106,7 @@ def meta_rows(s: Scenario, times: np.ndarray) -> list[dict[str, float]]:
                 "roll": float(ang[0]),
                 "pitch": float(ang[1]),
                 "yaw": float(ang[2] % 360.0),
-                "pan": 0.0,
+                "pan": s.pan_deg(when),  # the gimbal's encoders: no INS error
                 "tilt": float(s.gimbal_tilt_deg),
                 "gimbal_roll": 0.0,
             }

@@ -224,11 +224,20 @@ class Scenario:
         yaw = self.heading_deg + float(heading_offset_deg(t, self.weave))
         return np.array([roll, self.pitch_deg, yaw])
 
+    def pan_deg(self, t: float) -> float:
+        """The gimbal's pan at time t, degrees: against the heading's swing with
+        ``weave.steady_camera``, otherwise 0 (the camera looks along the body)."""
+        if not (self.weave.on and self.weave.steady_camera):
+            return 0.0
+        return -float(heading_offset_deg(t, self.weave))
+
     def pose(self, t: float) -> Pose:
         """The true camera pose at time t."""
         roll, pitch, yaw = self.attitude_deg(t)
         pos = self.position(t)
-        return Pose.from_attitude(pos, roll, pitch, yaw, 0.0, self.gimbal_tilt_deg, 0.0)
+        return Pose.from_attitude(
+            pos, roll, pitch, yaw, self.pan_deg(t), self.gimbal_tilt_deg, 0.0
+        )
 
 
 def _check(cond: bool, msg: str) -> None:

@@ -33,10 +33,15 @@ class Weave:
     Attributes:
         amplitude_deg: the largest heading offset from the scenario's heading, degrees.
         period_s: one full swing (left, right and back), seconds.
+        steady_camera: the gimbal pans against the swing (pan = −ψ), so the camera keeps
+            looking along the scenario's heading while the aircraft weaves, as a gimbaled
+            camera held on the clouds would. Off: the camera is fixed to the body and swings
+            with it (off the clouds, at ±30°).
     """
 
     amplitude_deg: float = 0.0
     period_s: float = 60.0
+    steady_camera: bool = False
 
     @property
     def on(self) -> bool:
