@@ -17,12 +17,12 @@ Not a test: a diagnostic of the estimation's errors on a clip with truth.
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 import numpy as np
 
 from skysense.formats import read_clip
+from skysense.formats.run import read_iterations_csv
 from skysense.formats.samples import read_samples_npz
 from skysense.metrics.estimation import BESIDE, FAR, INSIDE, NEAR, points_along_rays
 from skysense.metrics.truth import clip_truth_motion
@@ -39,8 +39,8 @@ def run_sides(run: Path, clip: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray
     lo0 = np.stack([t.lo for t in c.truth])
     hi0 = np.stack([t.hi for t in c.truth])
     samples = read_samples_npz(run / "samples.npz").samples
-    with (run / "iterations.csv").open(newline="", encoding="utf-8") as f:
-        dist = {int(r["frame"]): float(r["dist_nearest_cloud_m"]) for r in csv.DictReader(f)}
+    dist = {int(r["frame"]): r.get("dist_nearest_cloud_m", np.nan)
+            for r in read_iterations_csv(run / "iterations.csv")}
     codes, errs, dists = [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
     for s in samples:
         if not len(s.points):
